@@ -1,0 +1,1 @@
+"""Gymnasium environments of mjdetumble (DualArmDetumble-v0 is added by the environment issue)."""

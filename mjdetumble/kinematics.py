@@ -1,0 +1,338 @@
+"""Batched kinematics of the 16-body system in the base frame: poses, Jacobians, closure, momenta.
+
+Everything here is expressed in the BASE frame B1 (origin at the base CM) and depends on the
+14 joint angles only; the base's world pose enters through a rotation applied by the caller.
+All functions accept a leading batch shape ``...`` on the joint angles.
+
+The analytic tree keeps the target B16 rigidly attached to Arm-alpha's end link B8 (joint H16)
+and cuts the weld H17 between Arm-beta's end link B15 and the target: the cut gives the six
+closure equations Phi(theta) = 0.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .params import ALPHA_END, ALPHA_JOINTS, BETA_END, BETA_JOINTS, N_BODIES, N_JOINTS, TARGET, Model
+from .rotations import axis_angle_matrix, quat_to_matrix, rotation_log, skew
+
+# Tree: parent body of each body (-1: none) and the joint moving it (-1: none, rigid or base)
+PARENT = np.array([-1, 0, 1, 2, 3, 4, 5, 6, 0, 8, 9, 10, 11, 12, 13, 7])
+JOINT_OF = np.array([-1, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, -1])
+# SUPPORT[i, j]: joint j lies on the path from the base to body i
+SUPPORT = np.zeros((N_BODIES, N_JOINTS), dtype=bool)
+for _i in range(N_BODIES):
+    _k = _i
+    while _k > 0:
+        if JOINT_OF[_k] >= 0:
+            SUPPORT[_i, JOINT_OF[_k]] = True
+        _k = PARENT[_k]
+ALPHA_MASK = np.zeros(N_JOINTS, dtype=bool)
+ALPHA_MASK[list(ALPHA_JOINTS)] = True
+BETA_MASK = ~ALPHA_MASK
+
+
+@dataclasses.dataclass
+class Frames:
+    """Kinematic state of all bodies in the base frame (batch shape ``...``).
+
+    Attributes:
+        R: (..., 16, 3, 3) body orientations (body -> base).
+        p: (..., 16, 3) CM positions, m.
+        joint_pos: (..., 14, 3) joint positions, m.
+        joint_axis: (..., 14, 3) unit joint axes in the base frame.
+        grasp_beta_pos: (..., 3) the target's Arm-beta grasp point (target side of the cut), m.
+        grasp_beta_R: (..., 3, 3) orientation B15 should have (target side of the cut).
+        ee_beta_pos: (..., 3) B15's end point (arm side of the cut), m.
+    """
+
+    R: np.ndarray
+    p: np.ndarray
+    joint_pos: np.ndarray
+    joint_axis: np.ndarray
+    grasp_beta_pos: np.ndarray
+    grasp_beta_R: np.ndarray
+    ee_beta_pos: np.ndarray
+
+
+def forward(model: Model, theta: np.ndarray) -> Frames:
+    """Forward kinematics of the cut tree.
+
+    Args:
+        model: the physical model.
+        theta: (..., 14) joint angles H2..H15, rad.
+
+    Returns:
+        Frames in the base frame.
+    """
+    theta = np.asarray(theta, dtype=float)
+    batch = theta.shape[:-1]
+    rj = axis_angle_matrix(model.axes, theta)  # (..., 14, 3, 3)
+    R = np.empty(batch + (N_BODIES, 3, 3))
+    p = np.empty(batch + (N_BODIES, 3))
+    jp = np.empty(batch + (N_JOINTS, 3))
+    R[..., 0, :, :] = np.eye(3)
+    p[..., 0, :] = 0.0
+    for chain, mount in ((ALPHA_JOINTS, model.mount_alpha), (BETA_JOINTS, model.mount_beta)):
+        r_prev = np.broadcast_to(np.eye(3), batch + (3, 3))
+        pos = np.broadcast_to(mount, batch + (3,))
+        for j in chain:
+            i = j + 1
+            jp[..., j, :] = pos
+            r_i = r_prev @ rj[..., j, :, :]
+            R[..., i, :, :] = r_i
+            p_i = pos + r_i @ model.a[i]
+            p[..., i, :] = p_i
+            pos = p_i + r_i @ model.b[i]
+            r_prev = r_i
+        if chain is ALPHA_JOINTS:
+            ee_alpha = pos
+    q_a = quat_to_matrix(model.grasp_alpha_quat)
+    q_b = quat_to_matrix(model.grasp_beta_quat)
+    r_t = R[..., ALPHA_END, :, :] @ q_a.T
+    R[..., TARGET, :, :] = r_t
+    p[..., TARGET, :] = ee_alpha - r_t @ model.grasp_alpha
+    axis = np.einsum("...jab,jb->...ja", R[..., 1:15, :, :], model.axes)
+    return Frames(
+        R=R,
+        p=p,
+        joint_pos=jp,
+        joint_axis=axis,
+        grasp_beta_pos=p[..., TARGET, :] + r_t @ model.grasp_beta,
+        grasp_beta_R=r_t @ q_b,
+        ee_beta_pos=pos,
+    )
+
+
+def closure_residual(fr: Frames) -> np.ndarray:
+    """Closure error of the cut weld H17.
+
+    Returns:
+        (..., 6): grasp point minus B15's end point (m, base frame), then the rotation vector of
+        R_target_side R_B15^T (rad, base frame).
+    """
+    dp = fr.grasp_beta_pos - fr.ee_beta_pos
+    dr = rotation_log(fr.grasp_beta_R @ np.swapaxes(fr.R[..., BETA_END, :, :], -1, -2))
+    return np.concatenate([dp, dr], -1)
+
+
+def point_jacobian(fr: Frames, point: np.ndarray, support: np.ndarray) -> np.ndarray:
+    """Joint Jacobian of a point rigidly attached downstream of the joints in ``support``.
+
+    Args:
+        fr: frames.
+        point: (..., 3) point in the base frame.
+        support: (14,) bool, joints that move the point.
+
+    Returns:
+        (..., 6, 14): rows linear velocity (3) then angular velocity (3), base frame,
+        relative to the base.
+    """
+    k = fr.joint_axis
+    lin = np.cross(k, point[..., None, :] - fr.joint_pos) * support[:, None]
+    ang = k * support[:, None]
+    return np.concatenate([np.swapaxes(lin, -1, -2), np.swapaxes(ang, -1, -2)], -2)
+
+
+def closure_jacobian(fr: Frames) -> np.ndarray:
+    """d(closure twist)/d(theta_dot): the joint block of Theta (the base block is zero).
+
+    Returns:
+        (..., 6, 14) with Theta_joint @ theta_dot = (v_grasp - v_ee_beta, w_target - w_B15).
+    """
+    return point_jacobian(fr, fr.grasp_beta_pos, ALPHA_MASK) - point_jacobian(
+        fr, fr.ee_beta_pos, BETA_MASK
+    )
+
+
+def body_jacobians(fr: Frames) -> np.ndarray:
+    """Jacobians of every body's CM twist w.r.t. the 20 quasi-velocities.
+
+    The quasi-velocities are nu = (v_b, w_b, theta_dot): base CM velocity and base angular
+    velocity, both in base-frame components, then the 14 joint rates.
+
+    Returns:
+        (..., 16, 6, 20): rows (v_i, w_i) in base-frame components.
+    """
+    batch = fr.p.shape[:-2]
+    J = np.zeros(batch + (N_BODIES, 6, 20))
+    J[..., :, 0:3, 0:3] = np.eye(3)
+    J[..., :, 0:3, 3:6] = -skew(fr.p)
+    J[..., :, 3:6, 3:6] = np.eye(3)
+    k = fr.joint_axis[..., None, :, :]  # (..., 1, 14, 3)
+    lin = np.cross(k, fr.p[..., :, None, :] - fr.joint_pos[..., None, :, :]) * SUPPORT[..., None]
+    J[..., :, 0:3, 6:] = np.swapaxes(lin, -1, -2)
+    J[..., :, 3:6, 6:] = np.swapaxes(np.broadcast_to(k, lin.shape) * SUPPORT[..., None], -1, -2)
+    return J
+
+
+def world_inertia(model: Model, fr: Frames) -> np.ndarray:
+    """(..., 16, 3, 3) each body's inertia about its CM in base-frame components."""
+    return np.einsum("...iab,ib,...icb->...iac", fr.R, model.inertia, fr.R)
+
+
+def locked_inertia(model: Model, fr: Frames) -> tuple[np.ndarray, np.ndarray]:
+    """Inertia of the locked system about its total CM, and the CM.
+
+    Returns:
+        ((..., 3, 3) inertia in base-frame components, kg m^2; (..., 3) CM in the base frame, m).
+    """
+    m = model.mass
+    c = np.einsum("i,...ia->...a", m, fr.p) / m.sum()
+    r = fr.p - c[..., None, :]
+    rr = np.einsum("...ia,...ia->...i", r, r)
+    par = np.einsum("i,...i->...", m, rr)[..., None, None] * np.eye(3) - np.einsum(
+        "i,...ia,...ib->...ab", m, r, r
+    )
+    return world_inertia(model, fr).sum(-3) + par, c
+
+
+def momentum_maps(model: Model, fr: Frames) -> tuple[np.ndarray, np.ndarray]:
+    """Angular momentum about the system CM as a function of base and joint rates.
+
+    L_cm = I_locked @ w_b + C @ theta_dot (base-frame components; independent of v_b).
+
+    Returns:
+        ((..., 3, 3) I_locked, kg m^2; (..., 3, 14) C, kg m^2).
+    """
+    I_l, c = locked_inertia(model, fr)
+    m = model.mass
+    Iw = world_inertia(model, fr)
+    k = fr.joint_axis
+    lin = np.cross(k[..., None, :, :], fr.p[..., :, None, :] - fr.joint_pos[..., None, :, :])
+    lin = lin * SUPPORT[..., None]  # (..., 16, 14, 3)
+    ang = np.broadcast_to(k[..., None, :, :], lin.shape) * SUPPORT[..., None]
+    # velocity of CM_i relative to the system CM velocity
+    vc = np.einsum("i,...ija->...ja", m, lin) / m.sum()
+    rel = lin - vc[..., None, :, :]
+    r = fr.p - np.einsum("i,...ia->...a", m, fr.p)[..., None, :] / m.sum()
+    C = np.einsum("...iab,...ijb->...aj", Iw, ang) + np.einsum(
+        "i,...ija->...aj", m, np.cross(r[..., :, None, :], rel)
+    )
+    return I_l, C
+
+
+def closure_nullspace(fr: Frames, selected: np.ndarray) -> np.ndarray:
+    """Map from the 8 selected joint rates to all 14 joint rates through velocity closure.
+
+    Args:
+        fr: frames.
+        selected: (8,) int indices of the prescribed joints (the other 6 follow).
+
+    Returns:
+        (..., 14, 8) matrix N with theta_dot = N @ theta_dot_selected.
+
+    Raises:
+        numpy.linalg.LinAlgError: if the remaining joints' closure block is singular.
+    """
+    selected = np.asarray(selected)
+    rest = np.setdiff1d(np.arange(N_JOINTS), selected)
+    G = closure_jacobian(fr)
+    G3 = G[..., rest]
+    G2 = G[..., selected]
+    X = -np.linalg.solve(G3, G2)  # (..., 6, 8)
+    batch = G.shape[:-2]
+    N = np.zeros(batch + (N_JOINTS, len(selected)))
+    N[..., selected, np.arange(len(selected))] = 1.0
+    N[..., rest, :] = X
+    return N
+
+
+class ClosureError(RuntimeError):
+    """The loop-closure Newton iteration did not converge (or met a singular Jacobian)."""
+
+
+def solve_closure(
+    model: Model,
+    theta: np.ndarray,
+    free: np.ndarray,
+    *,
+    tol: float = 1e-12,
+    max_iter: int = 50,
+    max_step: float = 0.5,
+    raise_on_failure: bool = True,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Solve the position-level closure Phi(theta) = 0 for the ``free`` joints (batched Newton).
+
+    Args:
+        model: the physical model.
+        theta: (..., 14) joint angles; the non-free entries are held, the free ones are the
+            initial guess.
+        free: (6,) int indices of the joints to solve for.
+        tol: convergence threshold on max |Phi| (m and rad).
+        max_iter: Newton iterations at most.
+        max_step: largest joint update per iteration, rad (a damping for far starts).
+        raise_on_failure: raise ClosureError when any batch member fails; otherwise return.
+
+    Returns:
+        (theta with the free joints solved, (...,) max |Phi| at the returned angles).
+
+    Raises:
+        ClosureError: if it does not converge (and ``raise_on_failure``).
+    """
+    free = np.asarray(free)
+    th = np.array(theta, dtype=float, copy=True)
+    for _ in range(max_iter):
+        fr = forward(model, th)
+        r = closure_residual(fr)
+        err = np.abs(r).max(-1)
+        if np.all(err < tol):
+            return th, err
+        G = closure_jacobian(fr)[..., free]
+        try:
+            step = -np.linalg.solve(G, r[..., None])[..., 0]
+        except np.linalg.LinAlgError as exc:
+            if raise_on_failure:
+                raise ClosureError(f"closure Jacobian singular: {exc}") from exc
+            break
+        big = np.abs(step).max(-1, keepdims=True)
+        step = step * np.minimum(1.0, max_step / np.maximum(big, 1e-300))
+        step = np.where((err < tol)[..., None], 0.0, step)
+        th[..., free] += step
+    fr = forward(model, th)
+    err = np.abs(closure_residual(fr)).max(-1)
+    if raise_on_failure and not np.all(err < tol):
+        raise ClosureError(
+            f"loop closure did not converge in {max_iter} iterations (max residual {err.max():.3e})"
+        )
+    return th, err
+
+
+def body_twists(fr: Frames, nu: np.ndarray) -> np.ndarray:
+    """(..., 16, 6) every body's CM twist (v, w), base-frame components, from nu (..., 20)."""
+    return np.einsum("...iab,...b->...ia", body_jacobians(fr), nu)
+
+
+def system_momentum(model: Model, fr: Frames, nu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Linear momentum and angular momentum about the system CM.
+
+    Args:
+        model: the physical model.
+        fr: frames.
+        nu: (..., 20) quasi-velocities (v_b, w_b, theta_dot), base-frame components.
+
+    Returns:
+        ((..., 3) linear momentum, N s; (..., 3) angular momentum about the CM, N m s), both
+        in base-frame components.
+    """
+    tw = body_twists(fr, nu)
+    m = model.mass
+    v = tw[..., :3]
+    P = np.einsum("i,...ia->...a", m, v)
+    c = np.einsum("i,...ia->...a", m, fr.p) / m.sum()
+    r = fr.p - c[..., None, :]
+    rel = v - (P / m.sum())[..., None, :]
+    L = np.einsum("...iab,...ib->...a", world_inertia(model, fr), tw[..., 3:])
+    L = L + np.einsum("i,...ia->...a", m, np.cross(r, rel))
+    return P, L
+
+
+def kinetic_energy(model: Model, fr: Frames, nu: np.ndarray) -> np.ndarray:
+    """(...) total kinetic energy, J."""
+    tw = body_twists(fr, nu)
+    Iw = world_inertia(model, fr)
+    lin = np.einsum("i,...ia,...ia->...", model.mass, tw[..., :3], tw[..., :3])
+    ang = np.einsum("...ia,...iab,...ib->...", tw[..., 3:], Iw, tw[..., 3:])
+    return 0.5 * (lin + ang)

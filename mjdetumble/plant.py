@@ -1,0 +1,155 @@
+"""The MuJoCo plant: loads assets/scene.xml, resolves names once, exposes named state accessors."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from .initial import InitialState
+from .params import BODY_NAMES, JOINT_NAMES, Model
+from .paths import asset_path
+from .rotations import matrix_to_quat
+
+
+class PlantWarning(RuntimeError):
+    """MuJoCo raised a warning (instability, bad constraint, ...) during simulation."""
+
+
+def apply_model_parameters(mj: mujoco.MjModel, model: Model) -> None:
+    """Overwrite the compiled masses and inertias with ``model``'s (e.g. a perturbed plant).
+
+    Geometry is not touched: perturbations change inertia parameters only.
+    """
+    for i, name in enumerate(BODY_NAMES):
+        bid = mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_BODY, name)
+        mj.body_mass[bid] = model.mass[i]
+        mj.body_inertia[bid] = model.inertia[i]
+    mujoco.mj_setConst(mj, mujoco.MjData(mj))
+
+
+class Plant:
+    """The closed-chain system in MuJoCo, addressed by name.
+
+    Args:
+        xml_path: scene file (default assets/scene.xml).
+        model: if given, its masses and inertias replace the compiled ones (same geometry).
+    """
+
+    def __init__(self, xml_path: str | None = None, *, model: Model | None = None):
+        self.mj = mujoco.MjModel.from_xml_path(str(xml_path or asset_path("scene.xml")))
+        if model is not None:
+            apply_model_parameters(self.mj, model)
+        self.data = mujoco.MjData(self.mj)
+        m = self.mj
+        self.body_id = {n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in BODY_NAMES}
+        self.joint_id = {n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in JOINT_NAMES}
+        self._qpos_joint = np.array([m.jnt_qposadr[self.joint_id[n]] for n in JOINT_NAMES])
+        self._qvel_joint = np.array([m.jnt_dofadr[self.joint_id[n]] for n in JOINT_NAMES])
+        self._act = np.array(
+            [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"motor_{n}") for n in JOINT_NAMES]
+        )
+        base_j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "base_free")
+        tgt_j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "target_free")
+        self._base_qpos, self._base_qvel = m.jnt_qposadr[base_j], m.jnt_dofadr[base_j]
+        self._tgt_qpos, self._tgt_qvel = m.jnt_qposadr[tgt_j], m.jnt_dofadr[tgt_j]
+        self.weld_ids = [
+            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, n) for n in ("grasp_alpha", "grasp_beta")
+        ]
+        self.home_key = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home")
+        if min(self.body_id.values()) < 0 or min(self.joint_id.values()) < 0 or min(self.weld_ids) < 0:
+            raise ValueError("scene is missing named bodies, joints or welds")
+
+    # --- state ----------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Simulation time, s."""
+        return float(self.data.time)
+
+    @property
+    def timestep(self) -> float:
+        """Physics timestep, s."""
+        return float(self.mj.opt.timestep)
+
+    def reset_home(self) -> None:
+        """Reset to keyframe ``home`` (Case 1's closure-consistent initial state)."""
+        mujoco.mj_resetDataKeyframe(self.mj, self.data, self.home_key)
+        mujoco.mj_forward(self.mj, self.data)
+
+    def set_state(self, st: InitialState) -> None:
+        """Set positions and velocities from an analytic initial state (time reset to 0)."""
+        mujoco.mj_resetData(self.mj, self.data)
+        d = self.data
+        d.qpos[self._base_qpos : self._base_qpos + 3] = st.base_pos
+        d.qpos[self._base_qpos + 3 : self._base_qpos + 7] = st.base_quat
+        d.qpos[self._qpos_joint] = st.theta
+        d.qpos[self._tgt_qpos : self._tgt_qpos + 3] = st.target_pos
+        d.qpos[self._tgt_qpos + 3 : self._tgt_qpos + 7] = matrix_to_quat(st.target_R)
+        d.qvel[self._base_qvel : self._base_qvel + 3] = st.base_vel
+        d.qvel[self._base_qvel + 3 : self._base_qvel + 6] = st.base_omega
+        d.qvel[self._qvel_joint] = st.theta_dot
+        d.qvel[self._tgt_qvel : self._tgt_qvel + 3] = st.target_vel
+        d.qvel[self._tgt_qvel + 3 : self._tgt_qvel + 6] = st.target_R.T @ st.target_omega
+        mujoco.mj_forward(self.mj, d)
+
+    def joint_angles(self) -> np.ndarray:
+        """(14,) joint angles H2..H15, rad."""
+        return self.data.qpos[self._qpos_joint].copy()
+
+    def joint_rates(self) -> np.ndarray:
+        """(14,) joint rates, rad/s."""
+        return self.data.qvel[self._qvel_joint].copy()
+
+    def base_quat(self) -> np.ndarray:
+        """(4,) base attitude (w, x, y, z), base -> inertial."""
+        return self.data.qpos[self._base_qpos + 3 : self._base_qpos + 7].copy()
+
+    def base_pos(self) -> np.ndarray:
+        """(3,) base CM position, inertial frame, m."""
+        return self.data.qpos[self._base_qpos : self._base_qpos + 3].copy()
+
+    def base_omega(self) -> np.ndarray:
+        """(3,) base angular velocity in the base frame, rad/s."""
+        return self.data.qvel[self._base_qvel + 3 : self._base_qvel + 6].copy()
+
+    def base_vel(self) -> np.ndarray:
+        """(3,) base CM velocity, inertial frame, m/s."""
+        return self.data.qvel[self._base_qvel : self._base_qvel + 3].copy()
+
+    def set_joint_torques(self, tau: np.ndarray) -> None:
+        """Command the 14 motors (N m, H2..H15 order); unset joints are passive at zero."""
+        self.data.ctrl[self._act] = tau
+
+    # --- diagnostics ----------------------------------------------------------------------
+    def momentum(self) -> tuple[np.ndarray, np.ndarray]:
+        """Linear momentum (N s) and angular momentum about the system CM (N m s), inertial."""
+        mujoco.mj_subtreeVel(self.mj, self.data)
+        P = self.data.subtree_linvel[0] * self.mj.body_subtreemass[0]
+        return P.copy(), self.data.subtree_angmom[0].copy()
+
+    def weld_residual(self) -> tuple[float, float]:
+        """Largest weld error over both welds: (position, m; rotation, rad)."""
+        d = self.data
+        rows = np.flatnonzero(d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+        pos = rot = 0.0
+        for wid in self.weld_ids:
+            r = rows[d.efc_id[rows] == wid]  # a weld's 6 rows: 3 translation, then 3 rotation
+            pos = max(pos, float(np.abs(d.efc_pos[r[:3]]).max()))
+            rot = max(rot, float(np.abs(d.efc_pos[r[3:6]]).max()))
+        return pos, rot
+
+    def warnings(self) -> dict[str, int]:
+        """MuJoCo warnings raised so far: {name: count} (empty when clean)."""
+        return {
+            mujoco.mjtWarning(i).name: int(w.number) for i, w in enumerate(self.data.warning) if w.number
+        }
+
+    def step(self, n: int = 1) -> None:
+        """Advance n physics steps.
+
+        Raises:
+            PlantWarning: if MuJoCo raised a warning or the state became non-finite.
+        """
+        mujoco.mj_step(self.mj, self.data, nstep=n)
+        w = self.warnings()
+        if w or not np.all(np.isfinite(self.data.qpos)):
+            raise PlantWarning(f"MuJoCo warnings at t = {self.time:.4f} s: {w or 'non-finite state'}")

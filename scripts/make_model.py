@@ -1,0 +1,37 @@
+"""Regenerate the MJCF files in assets/ from mjdetumble/data/model.toml (keyframe: Case 1)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from mjdetumble.cases import load_case
+from mjdetumble.io import atomic_write_text
+from mjdetumble.mjcf import generate
+from mjdetumble.params import load_model
+from mjdetumble.paths import ASSETS_DIR
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--model", help="model TOML (default: the packaged model.toml)")
+    parser.add_argument("--home-case", default="1", help="case whose initial state is keyframe 'home'")
+    parser.add_argument("--out", type=Path, default=ASSETS_DIR, help="output folder (default: assets/)")
+    parser.add_argument("--check", action="store_true", help="only check that the files are up to date")
+    args = parser.parse_args(argv)
+    files = generate(load_model(args.model), load_case(args.home_case))
+    stale = [n for n, text in files.items() if not (args.out / n).is_file() or (args.out / n).read_text() != text]
+    if args.check:
+        for n in stale:
+            print(f"out of date: {args.out / n}")
+        return 1 if stale else 0
+    args.out.mkdir(parents=True, exist_ok=True)
+    for name, text in files.items():
+        atomic_write_text(args.out / name, text)
+        print(f"wrote {args.out / name}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,82 @@
+import tomllib
+from importlib import resources
+
+import numpy as np
+import pytest
+
+from mjdetumble.cases import CaseError, case_from_dict, load_case, packaged_cases
+from mjdetumble.initial import initial_state
+
+
+def _case1_data():
+    return tomllib.loads(resources.files("mjdetumble").joinpath("cases/case1.toml").read_text())
+
+
+def test_packaged_cases():
+    assert packaged_cases() == ["case1", "case2"]
+    for key in (1, "1", "case1"):
+        assert load_case(key).name == "case1"
+    c = load_case(1)
+    assert c.selected_names == ["H2", "H3", "H4", "H6", "H7", "H8", "H9", "H12"]
+    assert c.remaining_names == ["H5", "H10", "H11", "H13", "H14", "H15"]
+    assert c.range_rad == pytest.approx(np.radians(15))
+
+
+def test_load_from_path(tmp_path):
+    p = tmp_path / "mine.toml"
+    p.write_text(resources.files("mjdetumble").joinpath("cases/case1.toml").read_text())
+    c = load_case(p)
+    assert c.name == "mine" and c.digest == load_case(1).digest
+
+
+def test_unknown_case_name():
+    with pytest.raises(CaseError, match="unknown case"):
+        load_case("case9")
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda d: d["selected"].__setitem__(0, "H1"), "unknown joint"),
+        (lambda d: d["selected"].__setitem__(1, "H2"), "more than once"),
+        (lambda d: d.__setitem__("selected_rate", d["selected_rate"][:7]), "must have 8 entries"),
+        (lambda d: d["selected_angle"].__setitem__(2, float("nan")), "non-finite"),
+        (lambda d: d["base_angular_velocity"].__setitem__(0, float("inf")), "non-finite"),
+        (lambda d: d.__setitem__("duration", 0.0), "'duration' must be positive"),
+        (lambda d: d.__setitem__("duration", -5.0), "'duration' must be positive"),
+        (lambda d: d.__setitem__("range_deg", 0.0), "'range_deg' must be positive"),
+        (lambda d: d["selected"].append("H5"), "got 9: that over-constrains"),
+        (lambda d: d["selected"].pop(), "got 7: that under-constrains"),
+        (lambda d: d.__setitem__("remaining", ["H5"]), "must be the other six joints"),
+        (lambda d: d.pop("selected_rate"), "missing field 'selected_rate'"),
+    ],
+)
+def test_validation_errors(edit, message):
+    d = _case1_data()
+    edit(d)
+    with pytest.raises(CaseError, match=message):
+        case_from_dict(d, name="bad")
+
+
+def test_dependent_joint_set_is_rejected(model):
+    """Collinear H2 and H3 axes (both along the H2 -> H3 line) make any remaining set holding both dependent."""
+    line = (model.a[1] + model.b[1]) / np.linalg.norm(model.a[1] + model.b[1])  # H2 -> H3, B2 frame
+    axes = np.array(model.axes)
+    axes[0] = axes[1] = line
+    bad = model.replace(axes=axes)
+    d = _case1_data()
+    d["selected"] = ["H4", "H5", "H6", "H7", "H8", "H9", "H10", "H11"]
+    d.pop("remaining")
+    d["remaining_guess"] = [0.0, 0.0, 2.69, -0.5, 0.0, 0.0]
+    case = case_from_dict(d, name="dependent")
+    with pytest.raises(CaseError, match="not independent|does not close"):
+        initial_state(bad, case)
+
+
+def test_case_digest_ignores_reference():
+    d = _case1_data()
+    base = case_from_dict(d, name="x").digest
+    d["reference"]["remaining_rate"] = [0.0] * 6
+    assert case_from_dict(d, name="x").digest == base
+    d["duration"] = 30.0
+    assert case_from_dict(d, name="x").digest != base
