@@ -82,25 +82,37 @@ def initial_state(model: Model, case: Case, *, tol: float = 1e-12) -> InitialSta
             f"singular values {s.round(6).tolist()})"
         )
     N = K.closure_nullspace(fr, case.selected)
-    theta_dot = N @ case.selected_rate
     R0 = quat_to_matrix(case.base_attitude)
-    w_b = case.base_angular_velocity
-    v0 = case.base_linear_velocity
-    nu = np.concatenate([R0.T @ v0, w_b, theta_dot])
+    nu = np.concatenate([R0.T @ case.base_linear_velocity, case.base_angular_velocity, N @ case.selected_rate])
+    return state_from(model, theta, nu, base_pos=np.zeros(3), base_quat=case.base_attitude)
+
+
+def state_from(model: Model, theta: np.ndarray, nu: np.ndarray, *, base_pos, base_quat) -> InitialState:
+    """Full physical state (target pose and twist, momenta) from joint angles, nu and the base pose.
+
+    Args:
+        model: the physical model.
+        theta: (14,) closure-consistent joint angles, rad.
+        nu: (20,) quasi-velocities (v_b, w_b in the base frame, theta_dot).
+        base_pos: (3,) base CM, inertial, m.
+        base_quat: (4,) base attitude (w, x, y, z).
+    """
+    fr = K.forward(model, theta)
+    R0 = quat_to_matrix(base_quat)
     tw = K.body_twists(fr, nu)  # (16, 6) base-frame components
     P, L = K.system_momentum(model, fr, nu)
-    base_pos = np.zeros(3)
+    base_pos = np.asarray(base_pos, float)
     return InitialState(
-        theta=theta,
-        theta_dot=theta_dot,
+        theta=np.array(theta, float),
+        theta_dot=np.array(nu[6:], float),
         base_pos=base_pos,
-        base_quat=np.array(case.base_attitude),
-        base_omega=np.array(w_b),
-        base_vel=np.array(v0),
+        base_quat=np.array(base_quat, float),
+        base_omega=np.array(nu[3:6], float),
+        base_vel=R0 @ nu[:3],
         target_pos=base_pos + R0 @ fr.p[TARGET],
         target_R=R0 @ fr.R[TARGET],
         target_omega=R0 @ tw[TARGET, 3:],
         target_vel=R0 @ tw[TARGET, :3],
-        closure_residual=float(err.max()),
+        closure_residual=float(np.abs(K.closure_residual(fr)).max()),
         momentum=np.concatenate([R0 @ P, R0 @ L]),
     )

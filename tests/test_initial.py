@@ -38,3 +38,14 @@ def test_remaining_angles_near_paper(case1, state1):
     """The reconstructed geometry is not the paper's: the distance is reported (docs/model.md) and bounded."""
     d = state1.theta[case1.remaining] - np.array(case1.reference["remaining_angle"])
     assert np.linalg.norm(d) < 0.4
+
+
+def test_initial_state_doc_is_up_to_date(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    out = tmp_path / "t.md"
+    subprocess.run([sys.executable, str(root / "scripts/initial_table.py"), "--out", str(out)], check=True, cwd=root)
+    assert out.read_text() == (root / "docs/initial_state.md").read_text(), "run scripts/initial_table.py"

@@ -1,0 +1,210 @@
+"""Fixed-step RK4 integration of the analytic closed-chain model, with closure projection.
+
+Two drivers share one stepper:
+  * ``simulate_mixed``: prescribed joints follow a trajectory (direct-inverse mixed dynamics);
+  * ``simulate_torques``: prescribed joint torques (forward dynamics), for cross-validation.
+
+State: base position r0 (inertial, m), base attitude q0 (w, x, y, z), joint angles theta (14),
+quasi-velocities nu (20). After each step the dependent joints are projected back onto the
+position closure (Newton) and nu onto the velocity closure; the pre-projection errors are
+recorded as the drift report.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable
+
+import numpy as np
+
+from . import dynamics as D
+from . import kinematics as K
+from .params import N_JOINTS, Model
+from .rotations import quat_derivative, quat_to_matrix
+
+
+@dataclasses.dataclass
+class Trajectory:
+    """Result of an analytic simulation (n samples).
+
+    Attributes:
+        t: (n,) s.
+        r0: (n, 3) base CM, inertial, m.
+        q0: (n, 4) base attitude.
+        theta: (n, 14) rad.
+        nu: (n, 20) quasi-velocities.
+        tau: (n, 14) joint torques applied at each sample, N m.
+        drift_pos: (n,) max |Phi| before projection, m / rad.
+        drift_vel: (n,) max |Theta nu| before projection.
+    """
+
+    t: np.ndarray
+    r0: np.ndarray
+    q0: np.ndarray
+    theta: np.ndarray
+    nu: np.ndarray
+    tau: np.ndarray
+    drift_pos: np.ndarray
+    drift_vel: np.ndarray
+
+    def base_omega_inertial(self) -> np.ndarray:
+        """(n, 3) base angular velocity in the inertial frame, rad/s."""
+        return np.einsum("nab,nb->na", quat_to_matrix(self.q0), self.nu[:, 3:6])
+
+
+def project(model: Model, theta: np.ndarray, nu: np.ndarray, free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Project (theta, nu) onto the closure manifold by moving only the ``free`` joints.
+
+    Returns:
+        (theta, nu) with Phi = 0 (to 1e-13) and Theta nu = 0.
+    """
+    theta, _ = K.solve_closure(model, theta, free, tol=1e-13, max_step=0.1)
+    G = K.closure_jacobian(K.forward(model, theta))
+    fixed = np.setdiff1d(np.arange(N_JOINTS), free)
+    nu = nu.copy()
+    nu[6 + free] = -np.linalg.solve(G[:, free], G[:, fixed] @ nu[6 + fixed])
+    return theta, nu
+
+
+def _derivs(t, r0, q0, theta, nu, accel):
+    nu_dot, tau = accel(t, theta, nu)
+    R0 = quat_to_matrix(q0)
+    return R0 @ nu[:3], quat_derivative(q0, nu[3:6]), nu[6:], nu_dot, tau
+
+
+def _run(model, state, t_end, dt, accel, free, prescribe=None, progress=None) -> Trajectory:
+    r0, q0 = np.array(state[0], float), np.array(state[1], float)
+    theta, nu = np.array(state[2], float), np.array(state[3], float)
+    n = int(round(t_end / dt))
+    out = {k: [] for k in ("t", "r0", "q0", "theta", "nu", "tau", "dp", "dv")}
+    t = 0.0
+
+    def record(tau, dp, dv):
+        for k, v in zip(("t", "r0", "q0", "theta", "nu", "tau", "dp", "dv"), (t, r0, q0, theta, nu, tau, dp, dv), strict=True):
+            out[k].append(np.array(v, copy=True))
+
+    for k in range(n):
+        if prescribe is not None:
+            theta, nu = prescribe(t, theta, nu)
+        y = (r0, q0, theta, nu)
+        k1 = _derivs(t, *y, accel)
+        if k == 0:
+            record(k1[4], 0.0, 0.0)
+        k2 = _derivs(t + dt / 2, *(yi + dt / 2 * ki for yi, ki in zip(y, k1[:4], strict=True)), accel)
+        k3 = _derivs(t + dt / 2, *(yi + dt / 2 * ki for yi, ki in zip(y, k2[:4], strict=True)), accel)
+        k4 = _derivs(t + dt, *(yi + dt * ki for yi, ki in zip(y, k3[:4], strict=True)), accel)
+        r0, q0, theta, nu = (
+            yi + dt / 6 * (a + 2 * b + 2 * c + d) for yi, a, b, c, d in zip(y, k1[:4], k2[:4], k3[:4], k4[:4], strict=True)
+        )
+        q0 = q0 / np.linalg.norm(q0)
+        t = (k + 1) * dt
+        if prescribe is not None:
+            theta, nu = prescribe(t, theta, nu)
+        fr = K.forward(model, theta)
+        dp = float(np.abs(K.closure_residual(fr)).max())
+        dv = float(np.abs(K.closure_jacobian(fr) @ nu[6:]).max())
+        theta, nu = project(model, theta, nu, free)
+        _, tau = accel(t, theta, nu)
+        record(tau, dp, dv)
+        if progress is not None:
+            progress(k + 1, n)
+    return Trajectory(
+        t=np.array(out["t"]),
+        r0=np.array(out["r0"]),
+        q0=np.array(out["q0"]),
+        theta=np.array(out["theta"]),
+        nu=np.array(out["nu"]),
+        tau=np.array(out["tau"]),
+        drift_pos=np.array(out["dp"]),
+        drift_vel=np.array(out["dv"]),
+    )
+
+
+TrajectoryFn = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+def simulate_mixed(
+    model: Model,
+    state: tuple,
+    selected: np.ndarray,
+    reference: TrajectoryFn,
+    t_end: float,
+    *,
+    dt: float = 0.01,
+    baumgarte: tuple[float, float] = (0.0, 0.0),
+    progress=None,
+) -> Trajectory:
+    """Integrate the mixed dynamics: the ``selected`` joints follow ``reference`` exactly.
+
+    Args:
+        model: the physical model.
+        state: (r0 (3,), q0 (4,), theta (14,), nu (20,)) at t = 0, closure-consistent.
+        selected: (8,) prescribed joint indices.
+        reference: t -> (theta_d (8,), theta_dot_d (8,), theta_ddot_d (8,)), rad, rad/s, rad/s^2.
+        t_end: end time, s.
+        dt: RK4 step, s.
+        baumgarte: (alpha, beta) closure stabilisation of the constraint acceleration.
+        progress: optional callback(step, n_steps).
+
+    Returns:
+        Trajectory, whose ``tau`` holds the required torques u2 on the selected joints.
+
+    Raises:
+        dynamics.DependentJointsError: if the selected joints are not independent.
+    """
+    selected = np.asarray(selected)
+    free = np.setdiff1d(np.arange(N_JOINTS), selected)
+
+    def accel(t, theta, nu):
+        terms = D.tree_terms(model, theta, nu)
+        h, B = D.condensed(terms, baumgarte=baumgarte)
+        nu_dot, u2 = D.mixed_dynamics(h, B, selected, reference(t)[2])
+        tau = np.zeros(N_JOINTS)
+        tau[selected] = u2
+        return nu_dot, tau
+
+    def prescribe(t, theta, nu):
+        th_d, thd_d, _ = reference(t)
+        theta = theta.copy()
+        nu = nu.copy()
+        theta[selected] = th_d
+        nu[6 + selected] = thd_d
+        return theta, nu
+
+    return _run(model, state, t_end, dt, accel, free, prescribe, progress)
+
+
+def simulate_torques(
+    model: Model,
+    state: tuple,
+    torque: Callable[[float], np.ndarray],
+    t_end: float,
+    *,
+    free: np.ndarray,
+    dt: float = 0.01,
+    baumgarte: tuple[float, float] = (0.0, 0.0),
+    progress=None,
+) -> Trajectory:
+    """Integrate the forward closed-chain dynamics nu_dot = h + B u under prescribed torques.
+
+    Args:
+        model: the physical model.
+        state: (r0, q0, theta, nu) at t = 0, closure-consistent.
+        torque: t -> (14,) joint torques, N m.
+        t_end: end time, s.
+        free: (6,) joints moved by the closure projection after each step.
+        dt: RK4 step, s.
+        baumgarte: (alpha, beta) closure stabilisation.
+        progress: optional callback(step, n_steps).
+
+    Returns:
+        Trajectory.
+    """
+
+    def accel(t, theta, nu):
+        tau = np.asarray(torque(t), float)
+        h, B = D.condensed(D.tree_terms(model, theta, nu), baumgarte=baumgarte)
+        u = np.concatenate([np.zeros(6), tau])
+        return h + B @ u, tau
+
+    return _run(model, state, t_end, dt, accel, np.asarray(free), None, progress)
