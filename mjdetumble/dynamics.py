@@ -22,7 +22,6 @@ import numpy as np
 
 from . import kinematics as K
 from .params import BETA_END, N_BODIES, TARGET, Model
-from .rotations import skew
 
 N_V = 20  # number of quasi-velocities
 
@@ -203,5 +202,4 @@ __all__ = [
     "mixed_dynamics",
     "DependentJointsError",
     "joint_torque_vector",
-    "skew",
 ]

@@ -66,7 +66,7 @@ def initial_state(model: Model, case: Case, *, tol: float = 1e-12) -> InitialSta
     theta[case.selected] = case.selected_angle
     theta[case.remaining] = case.remaining_guess
     try:
-        theta, err = K.solve_closure(model, theta, case.remaining, tol=tol, max_step=0.2, max_iter=200)
+        theta, _ = K.solve_closure(model, theta, case.remaining, tol=tol, max_step=0.2, max_iter=200)
     except K.ClosureError as exc:
         raise CaseError(
             f"case {case.name!r}: the loop does not close at the selected angles ({exc}); "
