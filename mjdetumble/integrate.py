@@ -83,13 +83,15 @@ def _run(model, state, t_end, dt, accel, free, prescribe=None, progress=None) ->
         for k, v in zip(("t", "r0", "q0", "theta", "nu", "tau", "dp", "dv"), (t, r0, q0, theta, nu, tau, dp, dv), strict=True):
             out[k].append(np.array(v, copy=True))
 
-    for k in range(n):
-        if prescribe is not None:
-            theta, nu = prescribe(t, theta, nu)
+    dp = dv = 0.0
+    if prescribe is not None:
+        theta, nu = prescribe(t, theta, nu)
+    for k in range(n + 1):
         y = (r0, q0, theta, nu)
         k1 = _derivs(t, *y, accel)
-        if k == 0:
-            record(k1[4], 0.0, 0.0)
+        record(k1[4], dp, dv)  # the torque of this sample is the first RK4 stage's
+        if k == n:
+            break
         k2 = _derivs(t + dt / 2, *(yi + dt / 2 * ki for yi, ki in zip(y, k1[:4], strict=True)), accel)
         k3 = _derivs(t + dt / 2, *(yi + dt / 2 * ki for yi, ki in zip(y, k2[:4], strict=True)), accel)
         k4 = _derivs(t + dt, *(yi + dt * ki for yi, ki in zip(y, k3[:4], strict=True)), accel)
@@ -104,8 +106,6 @@ def _run(model, state, t_end, dt, accel, free, prescribe=None, progress=None) ->
         dp = float(np.abs(K.closure_residual(fr)).max())
         dv = float(np.abs(K.closure_jacobian(fr) @ nu[6:]).max())
         theta, nu = project(model, theta, nu, free)
-        _, tau = accel(t, theta, nu)
-        record(tau, dp, dv)
         if progress is not None:
             progress(k + 1, n)
     return Trajectory(

@@ -58,12 +58,8 @@ def test_validation_errors(edit, message):
         case_from_dict(d, name="bad")
 
 
-def test_dependent_joint_set_is_rejected(model):
-    """Collinear H2 and H3 axes (both along the H2 -> H3 line) make any remaining set holding both dependent."""
-    line = (model.a[1] + model.b[1]) / np.linalg.norm(model.a[1] + model.b[1])  # H2 -> H3, B2 frame
-    axes = np.array(model.axes)
-    axes[0] = axes[1] = line
-    bad = model.replace(axes=axes)
+def test_dependent_joint_set_is_rejected(collinear_model):
+    bad = collinear_model
     d = _case1_data()
     d["selected"] = ["H4", "H5", "H6", "H7", "H8", "H9", "H10", "H11"]
     d.pop("remaining")

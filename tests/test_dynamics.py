@@ -89,11 +89,8 @@ def test_mixed_dynamics_reproduces_prescribed_accelerations(model, case1, state1
         np.testing.assert_allclose(h + B @ D.joint_torque_vector(sel, u2), nud, atol=1e-9)
 
 
-def test_dependent_joints_raise(model, case1, state1):
-    axes = np.array(model.axes)
-    line = (model.a[1] + model.b[1]) / np.linalg.norm(model.a[1] + model.b[1])
-    axes[0] = axes[1] = line  # H2 and H3 collinear: prescribing all but them leaves a dependent pair free
-    bad = model.replace(axes=axes)
+def test_dependent_joints_raise(collinear_model, state1):
+    bad = collinear_model
     th = np.array(state1.theta)
     h, B = D.condensed(D.tree_terms(bad, th, np.zeros(20)))
     sel = np.array([2, 3, 4, 5, 6, 7, 8, 9])  # remaining: H2, H3 (collinear), H12..H15
