@@ -412,6 +412,7 @@ class _Runner:
         self.work, self.force, self.echo = work, force, echo
         self.children: dict[str, subprocess.Popen] = {}
         self.lock = threading.Lock()
+        self.stopping = False
 
     def say(self, msg: str) -> None:
         with self.lock:
@@ -481,6 +482,9 @@ class _Runner:
                                     bufsize=1, start_new_session=True)
             with self.lock:
                 self.children[step.name] = proc
+                stop = self.stopping
+            if stop:  # the run was interrupted while this script started
+                os.killpg(proc.pid, signal.SIGTERM)
             try:
                 for line in proc.stdout:  # universal newlines: progress bars' carriage returns end lines too
                     log.write(line)
@@ -495,6 +499,7 @@ class _Runner:
     def stop_children(self) -> None:
         """End the process groups of the scripts this run started (each was started in its own session)."""
         with self.lock:
+            self.stopping = True
             procs = list(self.children.values())
         for p in procs:
             if p.poll() is None:
@@ -655,7 +660,8 @@ def _crossval_summary(doc: dict) -> dict:
     return out
 
 
-def summarize(mode: str, step_list: list[Step], records: dict[str, StepRecord], work: str | Path) -> dict:
+def summarize(mode: str, step_list: list[Step], records: dict[str, StepRecord], work: str | Path, *,
+              code: str | None = None) -> dict:
     """Extract the numbers of a run from its steps' result files.
 
     Args:
@@ -663,6 +669,7 @@ def summarize(mode: str, step_list: list[Step], records: dict[str, StepRecord], 
         step_list: the run's steps.
         records: :func:`run_steps`' records.
         work: the work folder.
+        code: the code digest to record (default: :func:`code_digest` now; pass the one taken when the run started).
 
     Returns:
         The summary: ``results`` (by section: initial, plan, track, robustness, fuel, crossval; compared by
@@ -692,7 +699,7 @@ def summarize(mode: str, step_list: list[Step], records: dict[str, StepRecord], 
         elif s.name == "crossval":
             res["crossval"] = _crossval_summary(_load(f))
     return {
-        "format": FORMAT, "mode": mode, "code_digest": code_digest()[:16], "environment": _versions(),
+        "format": FORMAT, "mode": mode, "code_digest": code or code_digest()[:16], "environment": _versions(),
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
         "steps": {n: {"title": next(s.title for s in step_list if s.name == n), "status": r.status, "command": r.command,
                       "wall_s": r.wall_s, "reason": r.reason, "finished": r.finished} for n, r in records.items()},
@@ -1168,6 +1175,10 @@ def _robustness_figure(folder: Path, error: float, path: Path, *, paper_figure: 
     return True
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def _fresh_run(summary: dict, work: Path) -> dict | None:
     """The timing of the last run of this work folder in which every step ran (none cached), kept in fresh_run.json."""
     path = work / "fresh_run.json"
@@ -1201,11 +1212,19 @@ def reproduce(*, mode: str = "full", out: str | Path = "out/reproduce", docs: st
     docs = Path(docs)
     step_list = steps(mode)
     load0 = list(os.getloadavg())
+    code = code_digest()[:16]  # the code the run starts with
     t0 = time.perf_counter()
     started = datetime.datetime.now().isoformat(timespec="seconds")
     echo(f"reproduce ({mode}): {len(step_list)} steps, {jobs} at a time, in {_rel(work)} (cache {_rel(work / 'cache')})")
-    records = run_steps(step_list, work, jobs=jobs, force=force, echo=echo)
-    summary = summarize(mode, step_list, records, work)
+    old = None
+    if threading.current_thread() is threading.main_thread():  # SIGTERM ends the running scripts too, as Ctrl-C does
+        old = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        records = run_steps(step_list, work, jobs=jobs, force=force, echo=echo)
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGTERM, old)
+    summary = summarize(mode, step_list, records, work, code=code)
     summary["run"] = {"started": started, "finished": datetime.datetime.now().isoformat(timespec="seconds"),
                       "elapsed_s": time.perf_counter() - t0, "jobs": jobs, "load_average_start": load0,
                       "load_average_end": list(os.getloadavg()), "work": _rel(work)}
