@@ -17,13 +17,11 @@ a leading batch shape.
 from __future__ import annotations
 
 import dataclasses
-import math
-
 import numpy as np
 
 from . import kinematics as K
-from .params import BETA_END, N_BODIES, TARGET, Model
-from .rotations import rotation_log
+from .params import BETA_END, N_BODIES, N_JOINTS, TARGET, Model
+from .rotations import cross3, small_rotation_log
 
 N_V = 20  # number of quasi-velocities
 
@@ -72,39 +70,8 @@ _J0 = np.zeros((N_BODIES, 6, N_V))
 _J0[:, [0, 1, 2, 3, 4, 5], [0, 1, 2, 3, 4, 5]] = 1.0
 _SKEW_ROW, _SKEW_COL = np.array([0, 0, 1, 1, 2, 2]), np.array([4, 5, 3, 5, 3, 4])
 _SKEW_P, _SKEW_SIGN = np.array([2, 1, 2, 0, 1, 0]), np.array([1.0, -1.0, -1.0, 1.0, 1.0, -1.0])
-_I1, _I2 = np.array([1, 2, 0]), np.array([2, 0, 1])
-_VEE_P, _VEE_M, _DIAG = np.array([7, 2, 3]), np.array([5, 6, 1]), np.array([0, 4, 8])
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Broadcast cross product over the last axis (np.cross's per-call overhead dominates at these sizes)."""
-    return a[..., _I1] * b[..., _I2] - a[..., _I2] * b[..., _I1]
-
-
-def _small_rotation_log(M: np.ndarray) -> np.ndarray:
-    """Rotation vectors of (..., 3, 3) rotations; same values as rotations.rotation_log to roundoff.
-
-    Uses vee(M - M^T) / 2 = sin(angle) n and cos(angle) = (trace - 1) / 2, accurate while the
-    angle is below pi/2 (closure errors are far smaller); falls back to the quaternion log
-    (rotations.rotation_log) when any angle is larger, where the antisymmetric part loses the direction.
-    """
-    if M.ndim == 2:  # one rotation: scalar arithmetic beats numpy's per-call overhead
-        m00, m01, m02, m10, m11, m12, m20, m21, m22 = M.ravel().tolist()
-        c = 0.5 * (m00 + m11 + m22 - 1.0)
-        if c > 0.0:
-            v = (0.5 * (m21 - m12), 0.5 * (m02 - m20), 0.5 * (m10 - m01))
-            s = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-            scale = math.atan2(s, c) / s if s > 1e-12 else 1.0
-            return np.array([scale * v[0], scale * v[1], scale * v[2]])
-        return rotation_log(M)
-    f = M.reshape(M.shape[:-2] + (9,))
-    c = 0.5 * (f[..., _DIAG].sum(-1) - 1.0)
-    if (c <= 0.0).any():
-        return rotation_log(M)
-    v = 0.5 * (f[..., _VEE_P] - f[..., _VEE_M])
-    s = np.sqrt((v * v).sum(-1))
-    scale = np.where(s > 1e-12, np.arctan2(s, c) / np.where(s > 1e-12, s, 1.0), 1.0)
-    return v * scale[..., None]
+_SKEW_POS, _SKEW_NEG = np.array([7, 2, 3]), np.array([5, 6, 1])  # flat 3x3 entries of skew(k) holding +k, -k
+_S_T3 = K.SUPPORT.T.astype(float)[:, None, :]  # (14, 1, 16): joint j moves body i
 
 
 def tree_terms(model: Model, theta: np.ndarray, nu: np.ndarray, fr: K.Frames | None = None) -> TreeTerms:
@@ -134,68 +101,80 @@ def tree_terms(model: Model, theta: np.ndarray, nu: np.ndarray, fr: K.Frames | N
     g, e = fr.grasp_beta_pos, fr.ee_beta_pos  # the cut weld's two points
     vb, wb, thd = nu[..., 0:3], nu[..., 3:6], nu[..., 6:]
 
-    # joint-axis moment arms: k_j x (p_i - o_j) for the 16 CMs (body Jacobians) and, as a 17th row,
-    # k_j x (weld point - o_j) with the weld point on the joint's side of the cut (closure Jacobian)
-    side = np.where(K.ALPHA_MASK[:, None], g[..., None, :], e[..., None, :])  # (..., 14, 3)
-    arm = np.concatenate([p[..., :, None, :] - o[..., None, :, :], (side - o)[..., None, :, :]], -3)
-    kxr = _cross(k[..., None, :, :], arm)  # (..., 17, 14, 3)
-    lin = kxr[..., :N_BODIES, :, :] * _S[..., None]
-
-    # body Jacobians (..., 16, 6, 20), rows (v_i, w_i), columns (v_b, w_b, theta_dot): kinematics.body_jacobians
-    J = np.empty(batch + _J0.shape)
-    J[...] = _J0
-    J[..., :, _SKEW_ROW, _SKEW_COL] = p[..., :, _SKEW_P] * _SKEW_SIGN
-    J[..., :, 0:3, 6:] = np.swapaxes(lin, -1, -2)
-    J[..., :, 3:6, 6:] = np.swapaxes(k, -1, -2)[..., None, :, :] * _S[:, None, :]
-    Jf = J.reshape(batch + (6 * N_BODIES, N_V))
-    JfT = np.swapaxes(Jf, -1, -2)
-
-    # mass matrix Z = sum_i J_i^T diag(m_i, Iw_i) J_i with Iw_i = R_i diag(J_i) R_i^T
-    Iw = (fr.R * model.inertia[:, None, :]) @ np.swapaxes(fr.R, -1, -2)  # (..., 16, 3, 3)
-    MJ = np.concatenate([m[:, None, None] * J[..., 0:3, :], Iw @ J[..., 3:6, :]], -2)
-    Z = JfT @ MJ.reshape(batch + (6 * N_BODIES, N_V))
-    Z = 0.5 * (Z + np.swapaxes(Z, -1, -2))
-
-    # cut weld H17 Jacobian (kinematics.closure_jacobian) and velocity error
-    G = np.swapaxes(np.concatenate([kxr[..., N_BODIES, :, :], k], -1) * _SIGN, -1, -2)  # (..., 6, 14)
-    Theta = np.zeros(batch + (6, N_V))
-    Theta[..., 6:] = G
-    theta_nu = (G @ thd[..., None])[..., 0]
-
-    # angular velocities w_i = w_b + sum_j S_ij k_j theta_dot_j and bias angular accelerations
-    # al_i = sum over the path of w_parent(j) x k_j theta_dot_j
+    # Angular velocities w_i = w_b + sum_j S_ij k_j theta_dot_j (no cross product needed), then all cross
+    # products in two rounds (one call each: numpy's per-call overhead, not arithmetic, dominates here).
     kq = k * thd[..., :, None]  # (..., 14, 3)
     w = wb[..., None, :] + _S @ kq  # (..., 16, 3)
-    al = _S @ _cross(w[..., _JOINT_PARENT, :], kq)  # (..., 16, 3)
-    Ia = Iw @ np.concatenate([w[..., None], al[..., None]], -1)  # (..., 16, 3, 2): Iw w, Iw al
-
-    # bias accelerations of the 16 CMs and the weld points: a_i = a_b + sum over the path's segments of
-    # al x d + w x (w x d), with (al, w) of the body carrying d. The same cross also gives w_i x Iw_i w_i,
-    # the base CM's bias acceleration w_b x v_b and w_b x (Theta nu) (d/dt of a base-frame relative velocity).
+    Iw = (fr.R * model.inertia[:, None, :]) @ np.swapaxes(fr.R, -1, -2)  # (..., 16, 3, 3) R_i diag(J_i) R_i^T
+    Iww = (Iw @ w[..., None])[..., 0]
+    # Segments of the bias accelerations: bodies 1..15, then two virtual points, the cut weld's grasp point G
+    # on the target and B15's end point E. Segment s runs parent CM -> inbound point q (on the parent, d1),
+    # then inbound point -> end point (on the child, d2).
     pts = np.concatenate([p, g[..., None, :], e[..., None, :]], -2)  # (..., 18, 3)
     q = np.concatenate([o, pts[..., TARGET:, :]], -2)  # (..., 17, 3) inbound point of each segment
     d1 = q - p[..., _SEG_PARENT, :]
     d2 = pts[..., 1:, :] - q
     wp, wc = w[..., _SEG_PARENT, :], w[..., _SEG_CHILD, :]
-    wb3 = np.concatenate([wb[..., None, :]] * 3, -2)
-    X = _cross(
-        np.concatenate([al[..., _SEG_PARENT, :], wp, al[..., _SEG_CHILD, :], wc, w, wb3], -2),
-        np.concatenate([d1, d1, d2, d2, Ia[..., 0], vb[..., None, :], theta_nu.reshape(batch + (2, 3))], -2),
-    )  # (..., 4 * 17 + 16 + 3, 3)
-    n, nf = _N_SEG, 4 * _N_SEG + N_BODIES
-    Y = _cross(np.concatenate([wp, wc], -2), np.concatenate([X[..., n : 2 * n, :], X[..., 3 * n : 4 * n, :]], -2))
-    inc = X[..., 0:n, :] + X[..., 2 * n : 3 * n, :] + Y[..., 0:n, :] + Y[..., n:, :]  # (..., 17, 3)
-    a = X[..., nf : nf + 1, :] + _ANC @ inc  # (..., 18, 3)
+    # joint-axis moment arms k_j x (x_i - o_j) for the 16 CMs and the two weld points, as one product of
+    # skew(k_j) with all points: (..., 14, 3, 18), column i = point i
+    Kx = np.zeros(batch + (N_JOINTS, 9))
+    Kx[..., _SKEW_POS] = k
+    Kx[..., _SKEW_NEG] = -k
+    Kx = Kx.reshape(batch + (N_JOINTS, 3, 3))
+    kxo = Kx @ np.swapaxes(pts, -1, -2)[..., None, :, :] - Kx @ o[..., None]
+    # round 1 of cross products: w_parent(j) x k_j theta_dot_j; w x d1, w x d2; w_i x Iw_i w_i; w_b x v_b
+    X1 = cross3(
+        np.concatenate([w[..., _JOINT_PARENT, :], wp, wc, w, wb[..., None, :]], -2),
+        np.concatenate([kq, d1, d2, Iww, vb[..., None, :]], -2),
+    )
+    n = _N_SEG
+    al = _S @ X1[..., :N_JOINTS, :]  # (..., 16, 3) bias angular accelerations: sum over the path of w_parent x k theta_dot
+    wxd = X1[..., N_JOINTS : N_JOINTS + 2 * n, :]  # w_parent x d1, w_child x d2
+    wIw = X1[..., N_JOINTS + 2 * n : N_JOINTS + 2 * n + N_BODIES, :]
+    wxv = X1[..., -1, :]  # base CM's bias acceleration w_b x v_b
+
+    # body Jacobians (..., 16, 6, 20), rows (v_i, w_i), columns (v_b, w_b, theta_dot): kinematics.body_jacobians
+    J = np.empty(batch + _J0.shape)
+    J[...] = _J0
+    J[..., :, _SKEW_ROW, _SKEW_COL] = p[..., :, _SKEW_P] * _SKEW_SIGN
+    J[..., :, 0:3, 6:] = np.swapaxes(kxo[..., :N_BODIES] * _S_T3, -1, -3)
+    J[..., :, 3:6, 6:] = np.swapaxes(k, -1, -2)[..., None, :, :] * _S[:, None, :]
+    Jf = J.reshape(batch + (6 * N_BODIES, N_V))
+    JfT = np.swapaxes(Jf, -1, -2)
+
+    # mass matrix Z = sum_i J_i^T diag(m_i, Iw_i) J_i
+    MJ = np.concatenate([m[:, None, None] * J[..., 0:3, :], Iw @ J[..., 3:6, :]], -2)
+    Z = JfT @ MJ.reshape(batch + (6 * N_BODIES, N_V))
+    Z = 0.5 * (Z + np.swapaxes(Z, -1, -2))
+
+    # cut weld H17 Jacobian (kinematics.closure_jacobian) and velocity error
+    # each joint's moment arm to the weld point on its side of the cut (G for Arm-alpha, E for Arm-beta)
+    side = np.where(K.ALPHA_MASK[:, None], kxo[..., N_BODIES], kxo[..., N_BODIES + 1])  # (..., 14, 3)
+    G = np.swapaxes(np.concatenate([side, k], -1) * _SIGN, -1, -2)  # (..., 6, 14)
+    Theta = np.zeros(batch + (6, N_V))
+    Theta[..., 6:] = G
+    theta_nu = (G @ thd[..., None])[..., 0]
+
+    # round 2: al x d1, al x d2, w x (w x d1), w x (w x d2), and w_b x (Theta nu) (d/dt of a base-frame
+    # relative velocity). Bias accelerations of the 16 CMs and the weld points: a_i = a_b + sum over the
+    # path's segments of al x d + w x (w x d), with (al, w) of the body carrying d.
+    X2 = cross3(
+        np.concatenate([al[..., _SEG_PARENT, :], al[..., _SEG_CHILD, :], wp, wc, wb[..., None, :], wb[..., None, :]], -2),
+        np.concatenate([d1, d2, wxd, theta_nu.reshape(batch + (2, 3))], -2),
+    )
+    inc = X2[..., 0:n, :] + X2[..., n : 2 * n, :] + X2[..., 2 * n : 3 * n, :] + X2[..., 3 * n : 4 * n, :]
+    a = wxv[..., None, :] + _ANC @ inc  # (..., 18, 3)
 
     # generalized bias forces c = sum_i J_i^T (m_i a_i, Iw_i al_i + w_i x Iw_i w_i); z = -c
-    f = np.concatenate([m[:, None] * a[..., :N_BODIES, :], Ia[..., 1] + X[..., 4 * n : nf, :]], -1)  # (..., 16, 6)
+    Ial = (Iw @ al[..., None])[..., 0]
+    f = np.concatenate([m[:, None] * a[..., :N_BODIES, :], Ial + wIw], -1)  # (..., 16, 6)
     c = (JfT @ f.reshape(batch + (6 * N_BODIES, 1)))[..., 0]
 
     # constraint bias: Theta nu_dot = zeta with zeta = -(relative acceleration of G and E, of B16 and B15
     # at nu_dot = 0) + w_b x (Theta nu)
     acc = np.concatenate([a[..., N_BODIES, :] - a[..., N_BODIES + 1, :], al[..., TARGET, :] - al[..., BETA_END, :]], -1)
-    zeta = X[..., nf + 1 :, :].reshape(batch + (6,)) - acc
-    dr = _small_rotation_log(fr.grasp_beta_R @ np.swapaxes(fr.R[..., BETA_END, :, :], -1, -2))
+    zeta = X2[..., 4 * n :, :].reshape(batch + (6,)) - acc
+    dr = small_rotation_log(fr.grasp_beta_R @ np.swapaxes(fr.R[..., BETA_END, :, :], -1, -2))
     phi = np.concatenate([g - e, dr], -1)
     return TreeTerms(Z=Z, z=-c, Theta=Theta, zeta=zeta, phi=phi, theta_nu=theta_nu)
 

@@ -16,7 +16,7 @@ import dataclasses
 import numpy as np
 
 from .params import ALPHA_END, ALPHA_JOINTS, BETA_END, BETA_JOINTS, N_BODIES, N_JOINTS, TARGET, Model
-from .rotations import quat_to_matrix, rotation_log, skew
+from .rotations import cross3, quat_to_matrix, skew, small_rotation_log
 
 # Tree: parent body of each body (-1: none) and the joint moving it (-1: none, rigid or base)
 PARENT = np.array([-1, 0, 1, 2, 3, 4, 5, 6, 0, 8, 9, 10, 11, 12, 13, 7])
@@ -32,6 +32,7 @@ for _i in range(N_BODIES):
 ALPHA_MASK = np.zeros(N_JOINTS, dtype=bool)
 ALPHA_MASK[list(ALPHA_JOINTS)] = True
 BETA_MASK = ~ALPHA_MASK
+_CLOSURE_SIGN = np.where(ALPHA_MASK, 1.0, -1.0)[:, None]  # Arm-alpha joints move the grasp point +, Arm-beta's B15 -
 
 
 @dataclasses.dataclass
@@ -59,28 +60,57 @@ class Frames:
 
 @dataclasses.dataclass(frozen=True)
 class _Constants:
-    """Per-model constants of the forward kinematics (computed once per Model object)."""
+    """Per-model constants of the forward kinematics (computed once per Model object).
 
-    eye: np.ndarray
-    k: np.ndarray  # (..., 14, 3, 3) skew(axes)
-    kk: np.ndarray  # k @ k
-    ab: np.ndarray  # (16, 3, 2): a_i and b_i as columns
-    q_a_T: np.ndarray
-    q_b: np.ndarray
+    Each joint j (moving body i = j + 1) contributes the homogeneous transform
+    L_j = [[Rj, Rj d_i], [0, 1]] with Rj = I + sin(theta) k + (1 - cos(theta)) k^2 (Rodrigues) and
+    d_i = a_i + b_i the link vector from joint j to the next joint in body i's frame. Body i's frame
+    T_i = T_parent L_j sits at its outbound joint; two extra columns carry body i's CM [-b_i; 1] and
+    joint axis [k_j; 0] along, so one (4 x 6) product per joint gives orientation, outbound joint, CM
+    and axis: L'_j = L_j [I | X_i] = E + sin(theta) K + (1 - cos(theta)) KK with the constant
+    (4 x 6) arrays below.
+    """
+
+    E: np.ndarray  # (..., 14, 4, 6) [[I, d], [0, 1]] [I | X]
+    K: np.ndarray  # (..., 14, 4, 6) [[k, k d], [0, 0]] [I | X]
+    KK: np.ndarray  # (..., 14, 4, 6) [[k^2, k^2 d], [0, 0]] [I | X]
+    mount: np.ndarray  # (2, 4, 4) [[I, mount], [0, 1]] for Arm-alpha, Arm-beta
+    to_target: np.ndarray  # (..., 4, 4) B8's end frame -> the target's CM frame
+    to_grasp_beta: np.ndarray  # (..., 4, 4) the target's CM frame -> Arm-beta's grasp frame
+
+
+def _homogeneous(R: np.ndarray, t: np.ndarray, last: float = 1.0) -> np.ndarray:
+    """(..., 4, 4) [[R, t], [0, last]] from (..., 3, 3) and (..., 3), broadcast."""
+    shape = np.broadcast_shapes(R.shape[:-2], t.shape[:-1])
+    T = np.zeros(shape + (4, 4))
+    T[..., :3, :3] = R
+    T[..., :3, 3] = t
+    T[..., 3, 3] = last
+    return T
 
 
 def _constants(model: Model) -> _Constants:
     cached = model.__dict__.get("_kinematics_constants")
     if cached is None:
-        k = skew(np.asarray(model.axes, float))
+        axes = np.asarray(model.axes, float)  # (..., 14, 3)
+        k = skew(axes)
+        kk = k @ k
+        d = np.asarray(model.a[1:15] + model.b[1:15], float)  # (14, 3)
+        X = np.zeros(axes.shape[:-1] + (4, 6))  # [I | X_i]: columns CM [-b_i; 1], axis [k_j; 0]
+        X[..., :, :] = np.eye(4, 6)
+        X[..., :3, 4] = -np.asarray(model.b[1:15], float)
+        X[..., 3, 4] = 1.0
+        X[..., :3, 5] = axes
         q_a = quat_to_matrix(model.grasp_alpha_quat)
+        q_a_T = np.swapaxes(q_a, -1, -2)
+        g_a = np.asarray(model.grasp_alpha, float)
         cached = _Constants(
-            eye=np.eye(3),
-            k=k,
-            kk=k @ k,
-            ab=np.stack([model.a, model.b], -1),
-            q_a_T=np.swapaxes(q_a, -1, -2),
-            q_b=quat_to_matrix(model.grasp_beta_quat),
+            E=_homogeneous(np.broadcast_to(np.eye(3), k.shape), d) @ X,
+            K=_homogeneous(k, (k @ d[:, :, None])[..., 0], 0.0) @ X,
+            KK=_homogeneous(kk, (kk @ d[:, :, None])[..., 0], 0.0) @ X,
+            mount=_homogeneous(np.eye(3), np.stack([model.mount_alpha, model.mount_beta])),
+            to_target=_homogeneous(q_a_T, -(q_a_T @ g_a[..., None])[..., 0]),
+            to_grasp_beta=_homogeneous(quat_to_matrix(model.grasp_beta_quat), np.asarray(model.grasp_beta, float)),
         )
         object.__setattr__(model, "_kinematics_constants", cached)  # not a field: digest/eq unaffected
     return cached
@@ -99,46 +129,37 @@ def forward(model: Model, theta: np.ndarray) -> Frames:
     The geometric fields ``axes``, ``grasp_*`` of ``model`` may carry leading batch
     dimensions that broadcast against ``theta``'s (used by the axis search to evaluate many
     candidate geometries at once); mass properties and link vectors are shared.
+
+    Both arms advance together: one product of (..., 2, 4, 4) by (..., 2, 4, 6) per joint (the
+    per-call overhead of small numpy operations, not arithmetic, sets the cost here).
     """
     theta = np.asarray(theta, dtype=float)
-    batch = theta.shape[:-1]
     c = _constants(model)
-    sn = np.sin(theta)[..., None, None]
-    cs = np.cos(theta)[..., None, None]
-    rj = c.eye + sn * c.k + (1.0 - cs) * c.kk  # (..., 14, 3, 3) Rodrigues
-    R = np.empty(batch + (N_BODIES, 3, 3))
-    p = np.empty(batch + (N_BODIES, 3))
-    jp = np.empty(batch + (N_JOINTS, 3))
-    R[..., 0, :, :] = np.eye(3)
-    p[..., 0, :] = 0.0
-    for chain, mount in ((ALPHA_JOINTS, model.mount_alpha), (BETA_JOINTS, model.mount_beta)):
-        r_prev = np.broadcast_to(np.eye(3), batch + (3, 3))
-        pos = np.broadcast_to(mount, batch + (3,))
-        for j in chain:
-            i = j + 1
-            jp[..., j, :] = pos
-            r_i = r_prev @ rj[..., j, :, :]
-            R[..., i, :, :] = r_i
-            ab = r_i @ c.ab[i]  # (..., 3, 2): r_i a_i and r_i b_i in one product
-            p_i = pos + ab[..., 0]
-            p[..., i, :] = p_i
-            pos = p_i + ab[..., 1]
-            r_prev = r_i
-        if chain is ALPHA_JOINTS:
-            ee_alpha = pos
-    q_b = c.q_b
-    r_t = R[..., ALPHA_END, :, :] @ c.q_a_T
-    R[..., TARGET, :, :] = r_t
-    p[..., TARGET, :] = ee_alpha - np.einsum("...ab,...b->...a", r_t, model.grasp_alpha)
-    axis = np.einsum("...jab,...jb->...ja", R[..., 1:15, :, :], model.axes)
+    L = c.E + np.sin(theta)[..., None, None] * c.K + (1.0 - np.cos(theta))[..., None, None] * c.KK  # (..., 14, 4, 6)
+    batch = np.broadcast_shapes(L.shape[:-3], c.to_target.shape[:-2], c.to_grasp_beta.shape[:-2])
+    L = np.broadcast_to(L, batch + L.shape[-3:]).reshape(batch + (2, 7, 4, 6))
+    T = np.empty(batch + (N_BODIES, 4, 6))  # per body: [orientation | outbound joint | CM | joint axis]
+    chain = T[..., 1:15, :, :].reshape(batch + (2, 7, 4, 6))  # a view: bodies 1..7 and 8..14
+    Tk = np.broadcast_to(c.mount, batch + (2, 4, 4))
+    for k in range(7):
+        Tk = np.matmul(Tk, L[..., :, k, :, :], out=chain[..., :, k, :, :])[..., :4]
+    T[..., 0, :, :] = np.eye(4, 6)  # the base: identity, CM at the origin
+    T[..., 0, 3, 4] = 1.0
+    t_target = T[..., ALPHA_END, :, :4] @ c.to_target
+    T[..., TARGET, :, :4] = t_target
+    T[..., TARGET, :, 4] = t_target[..., 3]  # the target's frame sits at its CM
+    grasp = t_target @ c.to_grasp_beta
+    jp = np.empty(batch + (2, 7, 3))
+    jp[..., :, 0, :] = c.mount[:, :3, 3]
+    jp[..., :, 1:, :] = chain[..., :, :6, :3, 3]
     return Frames(
-        R=R,
-        p=p,
-        joint_pos=jp,
-        joint_axis=axis,
-        grasp_beta_pos=p[..., TARGET, :] + np.einsum("...ab,...b->...a", r_t, model.grasp_beta),
-        grasp_beta_R=r_t @ q_b,
-        ee_beta_pos=pos,
+        R=T[..., :3, :3],
+        p=np.ascontiguousarray(T[..., :3, 4]),
+        joint_pos=jp.reshape(batch + (N_JOINTS, 3)),
+        joint_axis=np.ascontiguousarray(T[..., 1:15, :3, 5]),
+        grasp_beta_pos=grasp[..., :3, 3],
+        grasp_beta_R=grasp[..., :3, :3],
+        ee_beta_pos=T[..., BETA_END, :3, 3],
     )
 
 
@@ -150,7 +171,7 @@ def closure_residual(fr: Frames) -> np.ndarray:
         R_target_side R_B15^T (rad, base frame).
     """
     dp = fr.grasp_beta_pos - fr.ee_beta_pos
-    dr = rotation_log(fr.grasp_beta_R @ np.swapaxes(fr.R[..., BETA_END, :, :], -1, -2))
+    dr = small_rotation_log(fr.grasp_beta_R @ np.swapaxes(fr.R[..., BETA_END, :, :], -1, -2))
     return np.concatenate([dp, dr], -1)
 
 
@@ -177,10 +198,15 @@ def closure_jacobian(fr: Frames) -> np.ndarray:
 
     Returns:
         (..., 6, 14) with Theta_joint @ theta_dot = (v_grasp - v_ee_beta, w_target - w_B15).
+
+    Column j is +(k_j x (G - o_j), k_j) for an Arm-alpha joint (it moves the grasp point G on the
+    target) and -(k_j x (E - o_j), k_j) for an Arm-beta joint (it moves B15's end point E); the same
+    as ``point_jacobian(fr, G, ALPHA_MASK) - point_jacobian(fr, E, BETA_MASK)``, with fewer operations.
     """
-    return point_jacobian(fr, fr.grasp_beta_pos, ALPHA_MASK) - point_jacobian(
-        fr, fr.ee_beta_pos, BETA_MASK
-    )
+    k = fr.joint_axis
+    side = np.where(ALPHA_MASK[:, None], fr.grasp_beta_pos[..., None, :], fr.ee_beta_pos[..., None, :])
+    lin = cross3(k, side - fr.joint_pos)
+    return np.swapaxes(np.concatenate([lin, k], -1) * _CLOSURE_SIGN, -1, -2)
 
 
 def body_jacobians(fr: Frames) -> np.ndarray:

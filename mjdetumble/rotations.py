@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+_I1, _I2 = np.array([1, 2, 0]), np.array([2, 0, 1])
+_VEE_P, _VEE_M, _DIAG = np.array([7, 2, 3]), np.array([5, 6, 1]), np.array([0, 4, 8])
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -24,6 +29,12 @@ def skew(v: np.ndarray) -> np.ndarray:
         ],
         -2,
     )
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Broadcast cross product over the last axis; same values as np.cross, whose per-call overhead dominates
+    at the sizes used here (tens of vectors)."""
+    return a[..., _I1] * b[..., _I2] - a[..., _I2] * b[..., _I1]
 
 
 def axis_angle_matrix(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -152,3 +163,29 @@ def quat_derivative(q: np.ndarray, omega_body: np.ndarray) -> np.ndarray:
     """
     w = np.concatenate([np.zeros(np.shape(omega_body)[:-1] + (1,)), omega_body], -1)
     return 0.5 * quat_multiply(q, w)
+
+
+def small_rotation_log(M: np.ndarray) -> np.ndarray:
+    """Rotation vectors of (..., 3, 3) rotations; same values as :func:`rotation_log` to roundoff, faster.
+
+    Uses vee(M - M^T) / 2 = sin(angle) n and cos(angle) = (trace - 1) / 2, accurate while the
+    angle is below pi/2 (loop-closure errors are far smaller); falls back to the quaternion log
+    (:func:`rotation_log`) when any angle is larger, where the antisymmetric part loses the direction.
+    """
+    if M.ndim == 2:  # one rotation: scalar arithmetic beats numpy's per-call overhead
+        m00, m01, m02, m10, m11, m12, m20, m21, m22 = M.ravel().tolist()
+        c = 0.5 * (m00 + m11 + m22 - 1.0)
+        if c > 0.0:
+            v = (0.5 * (m21 - m12), 0.5 * (m02 - m20), 0.5 * (m10 - m01))
+            s = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+            scale = math.atan2(s, c) / s if s > 1e-12 else 1.0
+            return np.array([scale * v[0], scale * v[1], scale * v[2]])
+        return rotation_log(M)
+    f = M.reshape(M.shape[:-2] + (9,))
+    c = 0.5 * (f[..., _DIAG].sum(-1) - 1.0)
+    if (c <= 0.0).any():
+        return rotation_log(M)
+    v = 0.5 * (f[..., _VEE_P] - f[..., _VEE_M])
+    s = np.sqrt((v * v).sum(-1))
+    scale = np.where(s > 1e-12, np.arctan2(s, c) / np.where(s > 1e-12, s, 1.0), 1.0)
+    return v * scale[..., None]

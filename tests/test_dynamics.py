@@ -193,8 +193,11 @@ def test_tree_terms_match_the_recursive_reference(model, case1, state1):
             th, nu = _random_consistent(model, case1, state1, rng)
         t = D.tree_terms(model, th, nu)
         ref = _recursive_tree_terms(model, th, nu)
-        for f in ("Z", "z", "Theta", "zeta", "theta_nu"):
+        for f in ("Z", "z", "Theta", "zeta"):
             assert _rel(getattr(t, f), ref[f]) <= 1e-12, f
+        # Theta nu vanishes on the closure manifold (terms of size |Theta| |nu| cancel): relative to that size
+        scale = np.abs(ref["Theta"]).max() * np.abs(nu).max()
+        assert np.abs(t.theta_nu - ref["theta_nu"]).max() <= 1e-12 * max(np.abs(ref["theta_nu"]).max(), scale)
         np.testing.assert_allclose(t.phi, ref["phi"], atol=1e-12)
 
 
@@ -234,17 +237,17 @@ def test_condensed_equals_the_schur_complement_form(model, case1, state1):
 
 
 def test_small_rotation_log_matches_rotation_log():
-    from mjdetumble.rotations import axis_angle_matrix, rotation_log
+    from mjdetumble.rotations import axis_angle_matrix, rotation_log, small_rotation_log
 
     rng = np.random.default_rng(14)
     axes = rng.normal(size=(200, 3))
     axes /= np.linalg.norm(axes, axis=1, keepdims=True)
     for angles in (rng.uniform(0, 1e-6, 200), rng.uniform(0, 1.5, 200), rng.uniform(0, np.pi, 200)):  # last: fallback
         M = axis_angle_matrix(axes, angles)
-        np.testing.assert_allclose(D._small_rotation_log(M), rotation_log(M), atol=1e-12)
+        np.testing.assert_allclose(small_rotation_log(M), rotation_log(M), atol=1e-12)
         for Mi in M[:20]:  # the unbatched (scalar) path
-            np.testing.assert_allclose(D._small_rotation_log(Mi), rotation_log(Mi), atol=1e-12)
-    assert np.all(D._small_rotation_log(np.eye(3)) == 0.0)
+            np.testing.assert_allclose(small_rotation_log(Mi), rotation_log(Mi), atol=1e-12)
+    assert np.all(small_rotation_log(np.eye(3)) == 0.0)
 
 
 def test_feedback_torques_equal_the_same_prescribed_torques(model, case1, state1):
