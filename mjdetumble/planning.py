@@ -23,7 +23,7 @@ from .cost import omega_principal, uniaxial_cost, uniaxial_residual
 from .initial import InitialState, initial_state
 from .io import atomic_write_json
 from .params import JOINT_NAMES, Model
-from .planners import METHODS, OptResult
+from .planners import METHODS, OptResult, Status
 from .rollout import RolloutResult, rollout
 from .trajectory import N_VARS, JointTrajectories
 
@@ -57,17 +57,21 @@ class PlanProblem:
         )
         self.lower = np.concatenate([np.full(16, -_A67_BOUND), np.full(8, -_PF_BOUND)])
         self.upper = -self.lower
-        self.rollouts = 0
+        self.rollouts = 0  # every rollout, whatever its step
+        self.coarse_rollouts = 0  # those at another step than ``dt`` (the coarse stage of Gauss-Newton)
 
-    def run(self, x: np.ndarray, *, record: bool = False) -> RolloutResult:
-        """Roll out decision vectors (B, 24) or (24,)."""
+    def run(self, x: np.ndarray, *, record: bool = False, dt: float | None = None) -> RolloutResult:
+        """Roll out decision vectors (B, 24) or (24,) (``dt``: another rollout step than the problem's)."""
         x = np.atleast_2d(x)
         self.rollouts += x.shape[0]
-        return rollout(self.model, self.state, self.case.selected, self.family, x, dt=self.dt, record=record)
+        step = self.dt if dt is None else float(dt)
+        if step != self.dt:
+            self.coarse_rollouts += x.shape[0]
+        return rollout(self.model, self.state, self.case.selected, self.family, x, dt=step, record=record)
 
-    def residual(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """((B, 3) uniaxial residuals, (B,) valid) of decision vectors (B, 24)."""
-        res = self.run(x)
+    def residual(self, x: np.ndarray, *, dt: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """((B, 3) uniaxial residuals, (B,) valid) of decision vectors (B, 24), at the problem's rollout step or ``dt``."""
+        res = self.run(x, dt=dt)
         r = uniaxial_residual(res.inertia_f, res.omega_f)
         ok = res.ok & np.all(np.isfinite(r), -1)
         return np.where(ok[:, None], r, 0.0), ok
@@ -188,57 +192,181 @@ class Plan:
         }
 
 
-def start_pool(problem: PlanProblem, *, seed: int, size: int, uniform: bool = False) -> tuple[np.ndarray, np.ndarray]:
+POOL_SPREAD_WIDE = 0.3  # the wide pool's half-width as a fraction of the box
+
+
+def start_pool(problem: PlanProblem, *, seed: int, size: int, kind: str = "local") -> tuple[np.ndarray, np.ndarray]:
     """Candidate Gauss-Newton starts from a seeded pool, best first.
 
-    Local pool (default): x = 0 (a6 = a7 = 0, P(1) = 0: the joints end where they started) and
-    random vectors at three spreads around it (5, 15 and 30 % of the box): gentle trajectories.
-    Uniform pool (``uniform``): vectors drawn uniformly over the whole box, for cases whose
-    gentle trajectories all meet a closure singularity (Case 2: about 1.5 % of uniform draws
-    stay regular).
+    Kinds:
+        ``local``: x = 0 (a6 = a7 = 0, P(1) = 0: the joints end where they started) and random
+            vectors at three spreads around it (5, 15 and 30 % of the box): gentle trajectories.
+        ``wide``: vectors uniform in the central 30 % of the box (per coordinate), for cases whose
+            gentlest trajectories lead to a non-zero local minimum (Case 2: 15 % of these draws stay
+            regular, against 1.5 % of uniform draws).
+        ``uniform``: vectors drawn uniformly over the whole box.
 
     Returns:
         ((size, 24) decision vectors sorted by J, (size,) their J; FAILED_COST where singular).
+
+    Raises:
+        ValueError: unknown kind.
     """
     rng = np.random.default_rng(seed)
     width = problem.upper - problem.lower
-    if uniform:
+    if kind == "uniform":
         X = problem.lower + width * rng.random((size, N_VARS))
-    else:
+    elif kind == "wide":
+        X = POOL_SPREAD_WIDE * width * rng.uniform(-0.5, 0.5, (size, N_VARS))
+    elif kind == "local":
         spread = np.repeat([0.05, 0.15, 0.30], int(np.ceil((size - 1) / 3)))[: size - 1]
         X = np.concatenate([np.zeros((1, N_VARS)), spread[:, None] * width * rng.uniform(-0.5, 0.5, (size - 1, N_VARS))])
+    else:
+        raise ValueError(f"unknown start pool kind {kind!r}; choose from local, wide, uniform")
     J = problem.cost(X)
     order = np.argsort(J, kind="stable")
     return X[order], J[order]
 
 
-def _attempts(problem, *, seed, pool, restarts, global_pool, global_restarts):
-    """Yield Gauss-Newton starting points: the local pool's best, then (lazily) the uniform pool's best."""
-    X, J = start_pool(problem, seed=seed, size=pool)
-    for k in range(min(restarts, len(X))):
-        if J[k] < FAILED_COST or k == 0:
-            yield X[k : k + 1]
-    if global_restarts:
-        X, J = start_pool(problem, seed=seed + 1, size=global_pool, uniform=True)
-        for k in range(min(global_restarts, len(X))):
-            if J[k] < FAILED_COST:
+def _attempts(problem, *, seed, stages):
+    """Yield Gauss-Newton attempts, (k, 24) arrays of starts, stage by stage; a pool is drawn only when the
+    previous stages' attempts are used up. ``stages``: (kind, size, starts, together) tuples: the best
+    ``starts`` regular vectors of the pool, one attempt each or (``together``) all in one attempt."""
+    for s, (kind, size, starts, together) in enumerate(stages):
+        if not starts:
+            continue
+        X, J = start_pool(problem, seed=seed + s, size=size, kind=kind)
+        keep = np.flatnonzero(J < FAILED_COST)[:starts]
+        if s == 0 and not keep.size:
+            keep = np.arange(1)  # the first stage always yields its best start (GN then reports it stalled)
+        if together:
+            yield X[keep]
+        else:
+            for k in keep:
                 yield X[k : k + 1]
 
 
+_COARSE_FACTORS = (4, 2)  # automatic coarse rollout steps, as multiples of the problem's step
+_COARSE_AGREE = 1e-4  # largest |r_coarse - r_fine| at the start for a coarse step to be used
+_COARSE_GOAL = 1e-2  # the coarse stage aims at this fraction of the goal
+_FINE_MARGIN = 0.1  # ... and its result is accepted when the fine J is below this fraction of the goal
+_COARSE_OUTER = 3  # space-mapping corrections of the coarse residual at most
+
+
+def coarse_step(problem: PlanProblem, x0: np.ndarray, coarse_dt: float | str | None = "auto") -> float | None:
+    """The rollout step of Gauss-Newton's coarse stage from start ``x0``, or None for no coarse stage.
+
+    ``"auto"``: the largest of 4 dt and 2 dt (dt the problem's step) at which x0's rollout stays
+    regular and its residual lies within 1e-4 of the fine one (measured: Case 1's starts differ by
+    0.5-2e-5 at 2 s, so it takes 2 s; Case 2's by 1-4e-4 at 2 s and 3-9e-5 at 1 s, so it takes 1 s,
+    and at 2 s its closure tracking loses the branch near the plan). A number: that step
+    (None, or a step not above dt: no coarse stage). Costs one fine and up to two coarse rollouts.
+    """
+    if coarse_dt != "auto":
+        return float(coarse_dt) if coarse_dt is not None and float(coarse_dt) > problem.dt else None
+    rf, okf = problem.residual(np.atleast_2d(x0))
+    if not okf[0]:
+        return None
+    for f in _COARSE_FACTORS:
+        rc, okc = problem.residual(np.atleast_2d(x0), dt=f * problem.dt)
+        if okc[0] and np.abs(rc - rf).max() <= _COARSE_AGREE:
+            return f * problem.dt
+    return None
+
+
+def _gn_attempt(problem: PlanProblem, X0: np.ndarray, *, seed: int, goal: float, coarse_dt, progress, opts) -> OptResult:
+    """One Gauss-Newton attempt from the starts X0 (k, 24), run together: a coarse stage (cheap rollouts),
+    corrected to the fine rollout.
+
+    The coarse stage runs Gauss-Newton on the residual of rollouts at a larger step c, shifted by a
+    constant so that it equals the fine residual at the last iterate (space mapping: the coarse model
+    supplies the Jacobians and steps, the fine model the target). Once the shifted coarse residual
+    reaches 1e-2 of the goal, one fine rollout checks the iterate; if the fine J misses 0.1 of the goal
+    (a margin for finer rollout steps), the shift is renewed there and the coarse stage goes on (3
+    times at most), then Gauss-Newton finishes on the fine residual. A coarse stage that stalls ends
+    the attempt (the next start follows: its local minimum is the fine one's too, to the mismatch,
+    measured below 1e-4 at the start). Without a suitable coarse step the attempt runs on the fine
+    residual alone. The returned cost is always the fine one.
+    """
+    lo, hi = problem.lower, problem.upper
+    X0 = np.atleast_2d(np.asarray(X0, float))
+    c = coarse_step(problem, X0[0], coarse_dt)  # judged at the best start
+    evals, its, hist = 0, 0, []
+
+    def add(res: OptResult) -> None:
+        nonlocal evals, its
+        evals += res.evaluations
+        its += res.iterations
+        hist.extend(res.history.tolist() if not hist else res.history[1:].tolist())
+
+    if c is not None:
+        shift = np.zeros(3)
+
+        def coarse(X):
+            r, ok = problem.residual(X, dt=c)
+            return np.where(ok[:, None], r + shift, 0.0), ok
+
+        init = X0  # all starts at first; after a fine check, the one that reached the coarse goal
+        for _ in range(_COARSE_OUTER):
+            res = METHODS["gn"](coarse, lo, hi, seed=seed, goal=goal * _COARSE_GOAL, init=init, progress=progress, **opts)
+            add(res)
+            x = res.x
+            rf, okf = problem.residual(x[None])
+            Jf = float(np.sum(rf**2)) if okf[0] else np.inf
+            if Jf < goal * _FINE_MARGIN:
+                hist[-1] = Jf
+                msg = f"GN: J = {Jf:.3e} after {its} iterations (coarse stage at dt {c:g} s): {Status.GOAL.value}"
+                return OptResult(x.copy(), Jf, Status.GOAL, msg, evals, its, np.array(hist))
+            if not (res.success and okf[0]):  # the coarse stage stalled: these starts lead nowhere, try the next
+                msg = f"GN: J = {Jf:.3e} after {its} iterations (coarse stage at dt {c:g} s): {res.status.value}"
+                return OptResult(x.copy(), Jf, res.status, msg, evals, its, np.array(hist))
+            rc, okc = problem.residual(x[None], dt=c)
+            if not okc[0]:
+                break
+            shift = rf[0] - rc[0]
+            init = x[None]
+    else:
+        x = X0
+    res = METHODS["gn"](problem.residual, lo, hi, seed=seed, goal=goal, init=np.atleast_2d(x), progress=progress, **opts)
+    add(res)
+    return OptResult(res.x, res.cost, res.status, res.message, evals, its, np.array(hist))
+
+
 def _gn_with_restarts(
-    problem, *, seed, goal, progress, pool=12, restarts=2, global_pool=400, global_restarts=3, init=None, **opts
+    problem,
+    *,
+    seed,
+    goal,
+    progress,
+    pool=12,
+    restarts=1,
+    wide_pool=100,
+    wide_restarts=10,
+    global_pool=400,
+    global_restarts=3,
+    init=None,
+    coarse_dt="auto",
+    **opts,
 ) -> OptResult:
     """Gauss-Newton from the best start of a pool; on a stall, restart from the next one.
 
-    One start usually suffices (Case 1: 6-13 iterations), so starts are tried one after the
-    other: first the best ``restarts`` of a small local pool of gentle trajectories, then, only
-    if those stall, the best ``global_restarts`` of a uniform pool over the whole box.
+    Pools are drawn lazily, stage by stage (see ``start_pool``), and their starts tried one after
+    the other: first the best ``restarts`` of a small local pool of gentle trajectories (one start
+    usually suffices: Case 1, 5-20 iterations); then the best ``wide_restarts`` regular vectors of a
+    pool over the central 30 % of the box (Case 2 needs this stage: its gentle starts end in a local
+    minimum near J = 0.07, and about one wide start in four reaches the goal); then the best
+    ``global_restarts`` of a uniform pool over the whole box. (Running a stage's starts together in
+    one batch, which ``_attempts`` supports, cost Case 2 more rollouts and no less time: measured.)
+    Each attempt runs a coarse stage first (``coarse_dt``, see ``_gn_attempt`` and ``coarse_step``).
     """
-    opts = {"gentle": problem.gentle, "jacobian_every": 2} | opts
-    r0 = problem.rollouts
-    inits = [np.atleast_2d(init)] if init is not None else _attempts(
-        problem, seed=seed, pool=pool, restarts=restarts, global_pool=global_pool, global_restarts=global_restarts
-    )
+    opts = {"gentle": problem.gentle, "jacobian_every": 2, "radius": 0.5, "patience": 4, "null_probes": 4} | opts
+    r0, c0 = problem.rollouts, problem.coarse_rollouts
+    stages = [
+        ("local", pool, restarts, False),
+        ("wide", wide_pool, wide_restarts, False),
+        ("uniform", global_pool, global_restarts, False),
+    ]
+    inits = [np.atleast_2d(init)] if init is not None else _attempts(problem, seed=seed, stages=stages)
     total_evals, total_it, hist, best, k = 0, 0, [], None, -1
     for k, X0 in enumerate(inits):
 
@@ -246,9 +374,7 @@ def _gn_with_restarts(
             if progress:
                 progress(_done + it, min(f, _best), problem.rollouts)
 
-        res = METHODS["gn"](
-            problem.residual, problem.lower, problem.upper, seed=seed + k, goal=goal, init=X0, progress=prog, **opts
-        )
+        res = _gn_attempt(problem, X0, seed=seed + k, goal=goal, coarse_dt=coarse_dt, progress=prog, opts=opts)
         total_evals += res.evaluations
         total_it += res.iterations
         hist.extend(res.history.tolist() if not hist else res.history[1:].tolist())
@@ -261,7 +387,8 @@ def _gn_with_restarts(
     best_hist = np.minimum.accumulate(np.array(hist))
     msg = (
         f"GN: best J = {best.cost:.3e} after {total_it} iterations in {k + 1} attempt(s) "
-        f"({problem.rollouts - r0} rollouts incl. start pools): {best.status.value}"
+        f"({problem.rollouts - r0} rollouts incl. start pools, {problem.coarse_rollouts - c0} of them coarse): "
+        f"{best.status.value}"
     )
     return OptResult(best.x, best.cost, best.status, msg, total_evals, total_it, best_hist)
 
@@ -401,3 +528,84 @@ def load_plan(path: str | Path, *, case: Case | None = None, model: Model | None
 def shipped_plan_path(case_name: str) -> Path:
     """Path of the plan shipped in the package for a packaged case."""
     return Path(__file__).parent / "plans" / f"{case_name}.json"
+
+
+SEED_STUDY_FORMAT = "mjdetumble-seed-study/1"
+
+
+def seed_study(
+    model: Model,
+    case: Case,
+    *,
+    methods: dict[str, dict],
+    seeds: list[int],
+    out: str | Path | None = None,
+    dt: float = 0.5,
+    echo: Callable[[str], None] = print,
+) -> dict:
+    """Plan one case with several methods and seeds: how often and how fast each reaches the goal.
+
+    Args:
+        model: the physical model.
+        case: the case.
+        methods: method name -> planner options (e.g. ``{"pso": {"max_iter": 300}, "gn": {}}``).
+        seeds: the seeds, each run with every method.
+        out: JSON file rewritten atomically after every run (a crash keeps the runs done so far).
+        dt: rollout step, s.
+        echo: progress output.
+
+    Returns:
+        ``{"format", "case", "case_digest", "model_digest", "goal", "dt", "methods", "runs": [{method,
+        seed, cost, reached, wall_s, rollouts, iterations, status}], "summary": {method: {runs,
+        reached, best_cost, median_cost, median_wall_s, median_rollouts}}}``.
+    """
+    goal = float(case.pso["goal"])
+    doc = {
+        "format": SEED_STUDY_FORMAT,
+        "case": case.name,
+        "case_digest": case.digest,
+        "model_digest": model.digest(),
+        "goal": goal,
+        "dt": dt,
+        "methods": methods,
+        "runs": [],
+        "summary": {},
+    }
+    for seed in seeds:
+        for method, opts in methods.items():
+            problem = PlanProblem(model, case, dt=dt)
+            p = plan(problem, method=method, seed=seed, **opts)
+            run = {
+                "method": method,
+                "seed": int(seed),
+                "cost": p.cost,
+                "reached": bool(p.cost < goal),
+                "wall_s": p.wall_s,
+                "rollouts": p.rollouts,
+                "iterations": p.iterations,
+                "status": p.status,
+            }
+            doc["runs"].append(run)
+            echo(
+                f"  {case.name} {method:3s} seed {seed:3d}: J = {p.cost:.2e} ({'goal' if run['reached'] else 'NOT reached'}) "
+                f"in {p.wall_s:6.1f} s, {p.rollouts:6d} rollouts, {p.iterations} iterations"
+            )
+            doc["summary"] = _seed_summary(doc["runs"])
+            if out is not None:
+                atomic_write_json(Path(out), doc)
+    return doc
+
+
+def _seed_summary(runs: list[dict]) -> dict:
+    out = {}
+    for method in dict.fromkeys(r["method"] for r in runs):
+        rs = [r for r in runs if r["method"] == method]
+        out[method] = {
+            "runs": len(rs),
+            "reached": sum(r["reached"] for r in rs),
+            "best_cost": min(r["cost"] for r in rs),
+            "median_cost": float(np.median([r["cost"] for r in rs])),
+            "median_wall_s": float(np.median([r["wall_s"] for r in rs])),
+            "median_rollouts": float(np.median([r["rollouts"] for r in rs])),
+        }
+    return out

@@ -5,7 +5,7 @@ Writes a plan file (JSON, schema in docs/planning.md) and figures like the paper
 convergence history.
 
 Examples:
-    python scripts/plan.py --case 1                       # Gauss-Newton, about 10-30 s
+    python scripts/plan.py --case 1                       # Gauss-Newton, a few seconds
     python scripts/plan.py --case 2 --method pso --seed 3 # the paper's PSO (slow)
     python scripts/plan.py --case-file my_case.toml --out out/my_plan.json
     python scripts/plan.py --case 2 --duration 20          # a variant: Case 2 in 20 s
@@ -38,9 +38,18 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     ap.add_argument("--out", type=Path, help="plan file (default out/plans/<case>_<method>.json); figures go next to it")
     ap.add_argument("--max-iter", type=int, help="iteration budget (default: gn 80 per attempt, pso 300)")
-    ap.add_argument("--restarts", type=int, default=2, help="gn: attempts from the local start pool (default 2)")
+    ap.add_argument("--restarts", type=int, default=1, help="gn: attempts from the local start pool (default 1)")
+    ap.add_argument(
+        "--wide-restarts", type=int, default=10, help="gn: then attempts from a pool over the central 30%% of the box (default 10)"
+    )
     ap.add_argument(
         "--global-restarts", type=int, default=3, help="gn: then attempts from a uniform pool over the box (default 3)"
+    )
+    ap.add_argument(
+        "--coarse-dt",
+        default="auto",
+        help="gn: rollout step of the coarse stage, s; 'auto' (default: 4 or 2 times --dt, whichever agrees with "
+        "the fine rollout at the start) or 0 (none: every rollout at --dt)",
     )
     ap.add_argument("--dt", type=float, default=0.5, help="rollout RK4 step, s (default 0.5)")
     ap.add_argument("--duration", type=float, help="variant: another maneuver duration, s (new case name and digest)")
@@ -48,6 +57,17 @@ def main(argv=None) -> int:
     ap.add_argument("--figures", type=Path, help="folder for the figures (default: next to the plan file)")
     ap.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     args = ap.parse_args(argv)
+    if args.coarse_dt != "auto":
+        try:
+            args.coarse_dt = float(args.coarse_dt)
+        except ValueError:
+            ap.error(f"--coarse-dt must be 'auto' or a number of seconds, not {args.coarse_dt!r}")
+        if not args.coarse_dt >= 0:
+            ap.error("--coarse-dt must be 'auto', 0 or a positive number of seconds")
+    if min(args.restarts, args.wide_restarts, args.global_restarts) < 0:
+        ap.error("--restarts, --wide-restarts and --global-restarts must not be negative")
+    if not args.dt > 0:
+        ap.error("--dt must be positive")
     try:
         case = load_case(args.case_file if args.case_file else args.case)
         if args.duration is not None or args.range_deg is not None:
@@ -59,7 +79,9 @@ def main(argv=None) -> int:
     opts = {"max_iter": args.max_iter or (80 if args.method == "gn" else 300)}
     if args.method == "gn":
         opts["restarts"] = args.restarts
+        opts["wide_restarts"] = args.wide_restarts
         opts["global_restarts"] = args.global_restarts
+        opts["coarse_dt"] = args.coarse_dt if args.coarse_dt == "auto" or args.coarse_dt > 0 else None
     t0 = time.perf_counter()
 
     def progress(it, best, evals):

@@ -59,3 +59,23 @@ def test_gauss_newton_never_accepts_invalid_candidates():
 
 def test_methods_registry():
     assert set(METHODS) == {"pso", "gn"}
+
+
+def test_gauss_newton_null_space_probes_keep_the_first_order_residual_change():
+    """Probes are the full step plus a null-space move: on a linear residual they reach the same residual."""
+    A = np.random.default_rng(3).normal(size=(2, 6))
+    b = np.array([0.3, -0.2])
+    seen = []
+
+    def linear(x):
+        seen.append(x.copy())
+        return x @ A.T - b, np.ones(x.shape[0], bool)
+
+    lo, hi = -10 * np.ones(6), 10 * np.ones(6)
+    res = gauss_newton(linear, lo, hi, seed=0, init=np.zeros((1, 6)), radius=1.0, null_probes=3, goal=1e-24, max_iter=1)
+    cand = seen[2]  # after the start and the finite-difference batch: 4 line-search fractions, then 3 probes
+    assert cand.shape == (7, 6)
+    r = cand @ A.T - b
+    np.testing.assert_allclose(r[4:], np.broadcast_to(r[0], r[4:].shape), atol=1e-11)  # the full step's residual (zero, to the finite-difference Jacobian)
+    assert np.all(np.linalg.norm(cand[4:] - cand[0], axis=1) > 1e-3)  # but elsewhere
+    assert res.evaluations == 1 + 6 + 7 and res.success

@@ -60,3 +60,78 @@ def test_gentleness_gradient_matches_finite_differences(problem):
     fd = (problem.gentle(x + e)[0] - problem.gentle(x - e)[0]) / 2e-4
     np.testing.assert_allclose(grad[:, k], fd, rtol=1e-3)
     assert np.all(g > 0)
+
+
+def test_start_pools(problem):
+    from mjdetumble.planning import FAILED_COST, POOL_SPREAD_WIDE, start_pool
+
+    w = problem.upper - problem.lower
+    X, J = start_pool(problem, seed=0, size=7, kind="local")
+    assert np.any(np.all(X == 0, axis=1)) and np.all(np.diff(J) >= 0) and np.all(J <= FAILED_COST)
+    X, _ = start_pool(problem, seed=0, size=7, kind="wide")
+    assert np.all(np.abs(X) <= POOL_SPREAD_WIDE * w / 2)
+    X, _ = start_pool(problem, seed=0, size=7, kind="uniform")
+    assert np.all((X >= problem.lower) & (X <= problem.upper))
+    with pytest.raises(ValueError, match="unknown start pool kind"):
+        start_pool(problem, seed=0, size=3, kind="gaussian")
+
+
+def test_coarse_step_choice(model, case1):
+    from mjdetumble.planning import coarse_step
+
+    p = PlanProblem(model, case1, dt=0.5)
+    x0 = np.zeros(N_VARS)
+    assert coarse_step(p, x0, "auto") == 2.0  # Case 1's start agrees to ~1e-5 at 4 dt
+    assert coarse_step(p, x0, None) is None and coarse_step(p, x0, 0.5) is None and coarse_step(p, x0, 1.0) == 1.0
+    assert p.coarse_rollouts == 1 and p.rollouts == 2  # auto: one fine and one coarse rollout
+
+
+def test_gauss_newton_with_a_coarse_stage_plans_case1(model, case1):
+    """The default planner reaches the goal on Case 1; the plan's J is the fine rollout's, with margin."""
+    from mjdetumble.planning import plan
+
+    p = PlanProblem(model, case1)
+    res = plan(p, method="gn", seed=0)
+    goal = float(case1.pso["goal"])
+    assert res.status == "goal reached" and res.cost < 0.1 * goal
+    assert p.coarse_rollouts > res.rollouts / 2  # most rollouts at the coarse step
+    check = PlanProblem(model, case1, dt=0.1).cost(res.x[None])[0]  # finer than planned: still below the goal
+    assert check < goal
+    assert "of them coarse" in res.message
+
+
+def test_seed_study_file(model, case1, tmp_path):
+    from mjdetumble.planning import SEED_STUDY_FORMAT, seed_study
+
+    out = tmp_path / "study.json"
+    lines = []
+    doc = seed_study(model, case1, methods={"gn": {}}, seeds=[4], out=out, echo=lines.append)
+    on_disk = json.loads(out.read_text())
+    assert on_disk == json.loads(json.dumps(doc))
+    assert doc["format"] == SEED_STUDY_FORMAT and doc["case_digest"] == case1.digest
+    (run,) = doc["runs"]
+    assert run["method"] == "gn" and run["seed"] == 4 and run["reached"] and run["cost"] < doc["goal"]
+    assert doc["summary"]["gn"]["reached"] == 1 and len(lines) == 1
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--coarse-dt", "fast"], "--coarse-dt must be 'auto' or a number"),
+        (["--coarse-dt", "-1"], "--coarse-dt must be 'auto', 0 or a positive"),
+        (["--wide-restarts", "-2"], "must not be negative"),
+        (["--dt", "0"], "--dt must be positive"),
+    ],
+)
+def test_plan_cli_refuses_bad_options(tmp_path, args, message):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    out = tmp_path / "p.json"
+    res = subprocess.run(
+        [sys.executable, str(root / "scripts/plan.py"), "--case", "1", "--out", str(out), *args], capture_output=True, text=True
+    )
+    assert res.returncode == 2 and message in res.stderr
+    assert not out.exists()

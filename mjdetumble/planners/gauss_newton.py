@@ -11,8 +11,11 @@ and g(x) is an optional cheap "gentleness" term (the planning problem uses the m
 joint rate of the prescribed trajectory): its gradient acts only in the null space of the
 residual Jacobian, so among the plans that reach the goal the optimizer drifts toward gentle
 ones without slowing the descent. The step is limited to a trust radius; a batched line search
-over a few fractions keeps the best; the radius grows after full steps and shrinks after short
-ones. Starts run in parallel; among the starts that reach the goal the gentlest wins.
+over a few fractions (plus, optionally, a few null-space probes: the full step moved along random
+null-space directions, which change r only to second order but take another path around regions
+where the residual is invalid) keeps the best; the radius grows after full steps and shrinks
+after short ones. Starts run in parallel, each stopping when it stalls; among the starts that
+reach the goal the gentlest wins.
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ def gauss_newton(
     patience: int = 12,
     gentle: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None,
     gentle_gain: float = 0.05,
+    null_probes: int = 0,
     progress: Callable[[int, float, int], None] | None = None,
 ) -> OptResult:
     """Reach |r(x)|^2 < goal from several starts with trust-region minimum-norm Gauss-Newton steps.
@@ -61,11 +65,15 @@ def gauss_newton(
         max_iter: iteration budget.
         fd_step: forward-difference step, as a fraction of the box width.
         radius: initial trust radius in box-scaled units (|dz|, z in [0, 1]^n).
-        patience: stop (stalled) when the best cost has not halved in this many iterations.
+        patience: a start stops (stalled) when its cost has not halved in this many iterations; the run
+            stops when every start has.
         jacobian_every: recompute the finite-difference Jacobian every this many iterations (and
             after a failed step); in between, Broyden rank-one updates (1: always fresh).
         gentle: optional g(X) -> ((P,) value, (P, n) gradient), cheap, minimised in the null space.
         gentle_gain: null-space step as a fraction of |dz_GN| (at most) along -grad g.
+        null_probes: extra line-search candidates per start and iteration: the full step plus a
+            random null-space move of the same length (the residual's first-order change is the
+            same; another path around regions where the residual is invalid, e.g. closure folds).
         progress: optional callback(iteration, best cost, evaluations).
 
     Returns:
@@ -91,13 +99,15 @@ def gauss_newton(
     age = np.zeros(starts, int)
     h = fd_step * width
     history = [np.min(f)]
+    f_hist = [f.copy()]  # per start, for the stall test
+    stalled = np.zeros(starts, bool)
     if progress:
         progress(0, history[-1], evals)
     it = 0
     status = Status.BUDGET
     while np.min(f) >= goal and it < max_iter:
         it += 1
-        live = np.isfinite(f) & (rad > 1e-9)
+        live = np.isfinite(f) & (rad > 1e-9) & ~stalled
         if not live.any():
             status = Status.STALLED
             break
@@ -123,7 +133,15 @@ def gauss_newton(
             dz = dz - gentle_gain * np.linalg.norm(dz, axis=1, keepdims=True) * gnull / np.maximum(gn, 1e-300)
         norm = np.linalg.norm(dz, axis=1, keepdims=True)
         dz = dz * np.minimum(1.0, rad[idx][:, None] / np.maximum(norm, 1e-300))
-        cand = np.clip(X[idx][:, None, :] + _STEPS[None, :, None] * (dz * width)[:, None, :], lo, hi)
+        steps = _STEPS[None, :, None] * dz[:, None, :]  # (L, S, n)
+        if null_probes:
+            # probes: the full step plus a random null-space move of the same length (the residual's
+            # first-order change is the same; a different path around closure singularities)
+            Pn = np.eye(n)[None] - pinv @ Jz  # (L, n, n) projector on the null space of J_z
+            d = np.einsum("lnk,lpk->lpn", Pn, rng.normal(size=(len(idx), null_probes, n)))
+            d *= np.linalg.norm(dz, axis=1)[:, None, None] / np.maximum(np.linalg.norm(d, axis=2, keepdims=True), 1e-300)
+            steps = np.concatenate([steps, dz[:, None, :] + d], 1)
+        cand = np.clip(X[idx][:, None, :] + steps * width, lo, hi)
         rc, okc = residual(cand.reshape(-1, n))
         evals += cand.shape[0] * cand.shape[1]
         fc = np.where(okc, np.sum(rc**2, -1), np.inf).reshape(cand.shape[:2])
@@ -137,7 +155,7 @@ def gauss_newton(
                 if age[li] < jacobian_every:  # Broyden rank-one update until the next finite-difference Jacobian
                     Jac[li] = Jac[li] + np.outer(rc[j, b] - r[li] - Jac[li] @ dzj, dzj) / max(dzj @ dzj, 1e-300)
                 X[li], r[li], f[li] = cand[j, b], rc[j, b], fc[j, b]
-                if b == 0:
+                if b == 0 or b >= len(_STEPS):  # the full step, or a null-space probe of its length
                     rad[li] = min(2.0 * rad[li], 1.0)
                 elif _STEPS[b] <= 0.2:
                     rad[li] *= 0.5
@@ -145,11 +163,14 @@ def gauss_newton(
                 rad[li] *= 0.25
                 age[li] = jacobian_every  # a failed step: refresh the Jacobian
         history.append(np.min(f))
+        f_hist.append(f.copy())
         if progress:
             progress(it, history[-1], evals)
-        if it > patience and history[-1] > 0.5 * history[-1 - patience]:
-            status = Status.STALLED
-            break
+        if it > patience:
+            stalled |= f > 0.5 * f_hist[-1 - patience]
+            if stalled.all():
+                status = Status.STALLED
+                break
     k = int(np.argmin(f))
     if np.min(f) < goal:
         status = Status.GOAL
