@@ -41,7 +41,7 @@ from mjdetumble.io import atomic_savez, atomic_write_json  # noqa: E402
 from mjdetumble.params import load_model  # noqa: E402
 from mjdetumble.planning import PlanError, load_plan, shipped_plan_path  # noqa: E402
 
-_PAPER_FIG = {0.01: "Fig. 10", 0.03: "Fig. 11"}  # paper section 4.3
+_PAPER_FIG = {"case1": "Fig. 10", "case2": "Fig. 11"}  # paper section 4.3: Case 1 and Case 2, each at 1 % and 3 %
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -85,7 +85,7 @@ def _figures(res: dict, arrays: dict[str, np.ndarray], out: Path) -> list[Path]:
         keys = sorted(k[2:] for k in arrays if k.startswith(f"t_e{e:g}_k"))
         if not keys:
             continue
-        fig = _PAPER_FIG.get(e)
+        fig = _PAPER_FIG.get(res["case"])
         head = f"{res['case']}, {100 * e:g}% inertia error, {len(keys)} trials" + (f" (paper {fig})" if fig else "")
         paths.append(figures.trial_rates(
             [arrays[f"t_{k}"] for k in keys], [arrays[f"omega_s_{k}"] for k in keys], out / f"omega_s_{_pct(e)}.png", tf=tf,
