@@ -198,6 +198,16 @@ def time_series(
     return _save(fig, path)
 
 
+def align_to_plan(t: np.ndarray, omega_s: np.ndarray, planned: tuple[np.ndarray, np.ndarray], tf: float | None) -> np.ndarray:
+    """omega_s (m, 3) with (omega_s2, omega_s3) negated if they run against the plan's during the maneuver
+    (t <= tf): the principal frame turned by pi about p1, whose second axis's sign is arbitrary."""
+    during = t <= (tf if tf is not None else t[-1])
+    ref = np.stack([np.interp(t[during], planned[0], planned[1][:, k]) for k in (1, 2)], -1)
+    if np.sum(ref * omega_s[during][:, 1:]) < 0:
+        return omega_s * np.array([1.0, -1.0, -1.0])
+    return omega_s
+
+
 def trial_rates(
     t: list[np.ndarray],
     omega_s: list[np.ndarray],
@@ -213,6 +223,10 @@ def trial_rates(
     transverse components omega_s2, omega_s3 after tf (the whole run if tf is not reached), where
     their size is visible.
 
+    The sign of the second principal axis is arbitrary (an eigenvector's); with ``planned`` given, a
+    trial whose (omega_s2, omega_s3) run against the plan's during the maneuver is drawn in the axes
+    turned by pi about p1 (p2, p3 -> -p2, -p3: the same right-handed principal frame, other signs).
+
     Args:
         t: per trial, (m_k,) s.
         omega_s: per trial, (m_k, 3) rad/s, largest moment first.
@@ -226,6 +240,8 @@ def trial_rates(
     colors = ("C0", "C1", "C2")
     alpha = max(0.15, min(0.8, 4.0 / max(1, len(t))))
     for tk, wk in zip(t, omega_s, strict=True):
+        if planned is not None:
+            wk = align_to_plan(tk, wk, planned, tf)
         for k, c in enumerate(colors):
             axs[0].plot(tk, np.degrees(wk[:, k]), color=c, lw=0.7, alpha=alpha)
         after = tk >= tf if (tf is not None and tk[-1] > tf) else np.ones(len(tk), bool)

@@ -214,3 +214,15 @@ def test_script_runs_both_levels_and_writes_its_files(tmp_path, capsys):
     (out / "transverse_fraction.png").unlink()
     assert robustness_script.main(["--replot", "--out", str(out)]) == 0  # redraws from the files, runs nothing
     assert (out / "transverse_fraction.png").exists()
+
+
+def test_trial_curves_are_drawn_with_the_plans_axis_signs():
+    """p2's sign is an eigenvector's: a trial running against the plan is turned by pi about p1, others kept."""
+    from mjdetumble.figures import align_to_plan
+
+    t = np.linspace(0.0, 10.0, 41)
+    planned = (t, np.stack([np.ones_like(t), np.sin(t), np.cos(t)], -1))
+    same = planned[1] + 0.01
+    flipped = planned[1] * np.array([1.0, -1.0, -1.0])
+    np.testing.assert_array_equal(align_to_plan(t, same, planned, 6.0), same)
+    np.testing.assert_allclose(align_to_plan(t, flipped, planned, 6.0), planned[1])
