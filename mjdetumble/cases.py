@@ -248,3 +248,28 @@ def load_case(name_or_path: str | int | Path) -> Case:
         raise CaseError(f"unknown case {key!r}; packaged cases: {packaged_cases()} (or give a .toml path)")
     text = resources.files("mjdetumble").joinpath(f"cases/{name}.toml").read_text()
     return case_from_dict(tomllib.loads(text), name=name, source=f"mjdetumble/cases/{name}.toml")
+
+
+def add_case_arguments(parser, *, file_help: str = "a case TOML file instead of a packaged case"):
+    """Add the scripts' ``--case NAME|N`` (default 1) and ``--case-file PATH`` options (mutually exclusive).
+
+    Args:
+        parser: an ``argparse.ArgumentParser``.
+        file_help: the help text of ``--case-file``.
+
+    Returns:
+        The argument group; :func:`case_from_args` reads the parsed options.
+    """
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--case", default="1", help="packaged case name or number (default 1)")
+    group.add_argument("--case-file", type=Path, help=file_help)
+    return group
+
+
+def case_from_args(args) -> Case:
+    """The case the options of :func:`add_case_arguments` name (``--case-file`` if given).
+
+    Raises:
+        CaseError: unknown name, unreadable or invalid file.
+    """
+    return load_case(args.case_file if args.case_file else args.case)

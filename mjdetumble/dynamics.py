@@ -17,6 +17,7 @@ a leading batch shape.
 from __future__ import annotations
 
 import dataclasses
+
 import numpy as np
 
 from . import kinematics as K

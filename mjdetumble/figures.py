@@ -199,8 +199,11 @@ def time_series(
 
 
 def align_to_plan(t: np.ndarray, omega_s: np.ndarray, planned: tuple[np.ndarray, np.ndarray], tf: float | None) -> np.ndarray:
-    """omega_s (m, 3) with (omega_s2, omega_s3) negated if they run against the plan's during the maneuver
-    (t <= tf): the principal frame turned by pi about p1, whose second axis's sign is arbitrary."""
+    """omega_s (m, 3), its (omega_s2, omega_s3) negated if they run against the plan's during the maneuver.
+
+    The maneuver is t <= tf. Negating both is turning the principal frame by pi about p1: its second
+    axis's sign is arbitrary (an eigenvector's).
+    """
     during = t <= (tf if tf is not None else t[-1])
     ref = np.stack([np.interp(t[during], planned[0], planned[1][:, k]) for k in (1, 2)], -1)
     if np.sum(ref * omega_s[during][:, 1:]) < 0:

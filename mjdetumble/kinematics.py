@@ -15,7 +15,7 @@ import dataclasses
 
 import numpy as np
 
-from .params import ALPHA_END, ALPHA_JOINTS, BETA_END, BETA_JOINTS, N_BODIES, N_JOINTS, TARGET, Model
+from .params import ALPHA_END, ALPHA_JOINTS, BETA_END, N_BODIES, N_JOINTS, TARGET, Model
 from .rotations import cross3, quat_to_matrix, skew, small_rotation_log
 
 # Tree: parent body of each body (-1: none) and the joint moving it (-1: none, rigid or base)

@@ -229,9 +229,12 @@ def start_pool(problem: PlanProblem, *, seed: int, size: int, kind: str = "local
 
 
 def _attempts(problem, *, seed, stages):
-    """Yield Gauss-Newton attempts, (k, 24) arrays of starts, stage by stage; a pool is drawn only when the
-    previous stages' attempts are used up. ``stages``: (kind, size, starts, together) tuples: the best
-    ``starts`` regular vectors of the pool, one attempt each or (``together``) all in one attempt."""
+    """Yield Gauss-Newton attempts, (k, 24) arrays of starts, stage by stage.
+
+    A pool is drawn only when the previous stages' attempts are used up. ``stages``: (kind, size,
+    starts, together) tuples: the best ``starts`` regular vectors of the pool, one attempt each or
+    (``together``) all in one attempt.
+    """
     for s, (kind, size, starts, together) in enumerate(stages):
         if not starts:
             continue
@@ -275,8 +278,7 @@ def coarse_step(problem: PlanProblem, x0: np.ndarray, coarse_dt: float | str | N
 
 
 def _gn_attempt(problem: PlanProblem, X0: np.ndarray, *, seed: int, goal: float, coarse_dt, progress, opts) -> OptResult:
-    """One Gauss-Newton attempt from the starts X0 (k, 24), run together: a coarse stage (cheap rollouts),
-    corrected to the fine rollout.
+    """One Gauss-Newton attempt from the starts X0 (k, 24), run together: a coarse stage, then the fine rollout.
 
     The coarse stage runs Gauss-Newton on the residual of rollouts at a larger step c, shifted by a
     constant so that it equals the fine residual at the last iterate (space mapping: the coarse model

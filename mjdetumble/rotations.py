@@ -32,8 +32,10 @@ def skew(v: np.ndarray) -> np.ndarray:
 
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Broadcast cross product over the last axis; same values as np.cross, whose per-call overhead dominates
-    at the sizes used here (tens of vectors)."""
+    """Broadcast cross product over the last axis.
+
+    Same values as np.cross, whose per-call overhead dominates at the sizes used here (tens of vectors).
+    """
     return a[..., _I1] * b[..., _I2] - a[..., _I2] * b[..., _I1]
 
 

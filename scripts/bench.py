@@ -22,7 +22,7 @@ import numpy as np
 
 from mjdetumble import dynamics as D
 from mjdetumble import kinematics as K
-from mjdetumble.cases import Case, CaseError, load_case
+from mjdetumble.cases import Case, CaseError, add_case_arguments, case_from_args
 from mjdetumble.initial import InitialState, initial_state
 from mjdetumble.io import atomic_write_json
 from mjdetumble.params import Model, load_model
@@ -185,8 +185,13 @@ def bench_planner(args, ctx: Context) -> dict:
     out["rollout_ratio_pso_over_gn"] = out["pso"]["rollouts"] / out["gn"]["rollouts"]
     out["wall_ratio_pso_over_gn"] = out["pso"]["wall_s"] / out["gn"]["wall_s"]
     out["targets"] = "ratios >= 20, gn wall <= 30 s (2-core machine)"
+    # a planner that never reached the goal spent its whole budget: its cost to the goal is larger still
+    out["ratios_are_lower_bounds"] = bool(out["gn"]["reached"] and not out["pso"]["reached"])
+    note = " - LOWER BOUNDS: PSO did not reach the goal within its budget" if out["ratios_are_lower_bounds"] else ""
+    if not out["gn"]["reached"]:
+        note = " - GN did not reach the goal"
     print(f"  PSO / GN: {out['rollout_ratio_pso_over_gn']:.1f}x rollouts, {out['wall_ratio_pso_over_gn']:.1f}x wall "
-          f"(targets >= 20x; GN {out['gn']['wall_s']:.1f} s, target <= 30 s)")
+          f"(targets >= 20x; GN {out['gn']['wall_s']:.1f} s, target <= 30 s){note}")
     return out
 
 
@@ -246,8 +251,7 @@ def bench_robustness(args, ctx: Context) -> dict:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--section", default="all", help=f"one of {sorted(SECTIONS)} or 'all' (default)")
-    parser.add_argument("--case", default="1", help="packaged case name or number (default 1)")
-    parser.add_argument("--case-file", help="a case TOML file (overrides --case)")
+    add_case_arguments(parser)
     parser.add_argument("--number", type=int, default=200, help="calls per timing round (default 200)")
     parser.add_argument("--repeat", type=int, default=5, help="timing rounds, the best is kept (default 5)")
     parser.add_argument("--batch", type=int, default=100, help="candidates of the batched first-order rate (default 100)")
@@ -260,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: unknown section {unknown[0]!r}; known: {sorted(SECTIONS)}", file=sys.stderr)
         return 2
     try:
-        case = load_case(args.case_file or args.case)
+        case = case_from_args(args)
     except CaseError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -16,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-from mjdetumble.cases import CaseError, load_case
+from mjdetumble.cases import CaseError, add_case_arguments, case_from_args
 from mjdetumble.crossval import crossval_report, plot_report
 from mjdetumble.initial import initial_state
 from mjdetumble.io import atomic_write_json
@@ -25,8 +25,7 @@ from mjdetumble.params import load_model
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--case", default="1", help="packaged case name or number (default 1)")
-    parser.add_argument("--case-file", help="a case TOML file (overrides --case)")
+    add_case_arguments(parser)
     parser.add_argument("--json", type=Path, default=Path("out/crossval/report.json"), help="report path")
     parser.add_argument("--out", type=Path, default=Path("out/crossval"), help="folder of the figure crossval.png")
     parser.add_argument("--seconds", type=float, default=60.0, help="length of the torque-law run, s (default 60)")
@@ -38,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-figure", action="store_true", help="skip the PNG")
     args = parser.parse_args(argv)
     try:
-        case = load_case(args.case_file or args.case)
+        case = case_from_args(args)
     except CaseError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

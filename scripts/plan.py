@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from mjdetumble import figures
-from mjdetumble.cases import CaseError, load_case, with_overrides
+from mjdetumble.cases import CaseError, add_case_arguments, case_from_args, with_overrides
 from mjdetumble.params import load_model
 from mjdetumble.planners import METHODS
 from mjdetumble.planning import PlanProblem, plan, planned_motion, save_plan
@@ -29,9 +29,7 @@ from mjdetumble.planning import PlanProblem, plan, planned_motion, save_plan
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    src = ap.add_mutually_exclusive_group()
-    src.add_argument("--case", default="1", help="packaged case name or number (default 1)")
-    src.add_argument("--case-file", type=Path, help="a case TOML file instead of a packaged case")
+    add_case_arguments(ap)
     ap.add_argument(
         "--method", choices=sorted(METHODS), default="gn", help="gn: multi-start Gauss-Newton (default); pso: the paper's PSO"
     )
@@ -40,7 +38,10 @@ def main(argv=None) -> int:
     ap.add_argument("--max-iter", type=int, help="iteration budget (default: gn 80 per attempt, pso 300)")
     ap.add_argument("--restarts", type=int, default=1, help="gn: attempts from the local start pool (default 1)")
     ap.add_argument(
-        "--wide-restarts", type=int, default=10, help="gn: then attempts from a pool over the central 30%% of the box (default 10)"
+        "--wide-restarts",
+        type=int,
+        default=10,
+        help="gn: then attempts from a pool over the central 30%% of the box (default 10)",
     )
     ap.add_argument(
         "--global-restarts", type=int, default=3, help="gn: then attempts from a uniform pool over the box (default 3)"
@@ -69,7 +70,7 @@ def main(argv=None) -> int:
     if not args.dt > 0:
         ap.error("--dt must be positive")
     try:
-        case = load_case(args.case_file if args.case_file else args.case)
+        case = case_from_args(args)
         if args.duration is not None or args.range_deg is not None:
             case = with_overrides(case, duration=args.duration, range_deg=args.range_deg)
         problem = PlanProblem(load_model(), case, dt=args.dt)

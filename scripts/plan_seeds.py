@@ -15,7 +15,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from mjdetumble.cases import CaseError, load_case
+from mjdetumble.cases import CaseError, add_case_arguments, case_from_args
 from mjdetumble.params import load_model
 from mjdetumble.planners import METHODS
 from mjdetumble.planning import seed_study
@@ -23,9 +23,7 @@ from mjdetumble.planning import seed_study
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    src = ap.add_mutually_exclusive_group()
-    src.add_argument("--case", default="1", help="packaged case name or number (default 1)")
-    src.add_argument("--case-file", type=Path, help="a case TOML file instead of a packaged case")
+    add_case_arguments(ap)
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3], help="seeds (default 0 1 2 3)")
     ap.add_argument("--methods", nargs="+", choices=sorted(METHODS), default=["gn", "pso"], help="default: gn pso")
     ap.add_argument("--pso-max-iter", type=int, default=300, help="PSO iteration budget per seed (default 300)")
@@ -34,7 +32,7 @@ def main(argv=None) -> int:
     if args.pso_max_iter < 1:
         ap.error("--pso-max-iter must be at least 1")
     try:
-        case = load_case(args.case_file if args.case_file else args.case)
+        case = case_from_args(args)
     except CaseError as exc:
         ap.error(str(exc))
     out = args.json or Path("out") / f"seeds_{case.name}.json"

@@ -36,7 +36,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from mjdetumble import figures, tracking  # noqa: E402
 from mjdetumble import robustness as R  # noqa: E402
-from mjdetumble.cases import CaseError, load_case  # noqa: E402
+from mjdetumble.cases import CaseError, add_case_arguments, case_from_args, load_case  # noqa: E402
 from mjdetumble.io import atomic_savez, atomic_write_json  # noqa: E402
 from mjdetumble.params import load_model  # noqa: E402
 from mjdetumble.planning import PlanError, load_plan, shipped_plan_path  # noqa: E402
@@ -48,9 +48,7 @@ def _parser() -> argparse.ArgumentParser:
     d = tracking.TrackOptions()
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add = ap.add_argument
-    src = ap.add_mutually_exclusive_group()
-    src.add_argument("--case", default="1", help="packaged case name or number (default 1)")
-    src.add_argument("--case-file", type=Path, help="a case TOML file instead of a packaged case (needs --plan)")
+    add_case_arguments(ap, file_help="a case TOML file instead of a packaged case (needs --plan)")
     add("--plan", type=Path, help="plan file (default: the plan shipped for the case)")
     add("--error", type=float, nargs="+", default=[0.01, 0.03], metavar="E",
         help="relative inertia error levels, each in [0, 1) (default 0.01 0.03: the paper's 1%% and 3%%)")
@@ -160,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
             raise R.RobustnessError(f"--seed must be >= 0, got {args.seed}")
         if args.workers is not None and args.workers < 1:
             raise R.RobustnessError(f"--workers must be >= 1, got {args.workers}")
-        case = load_case(args.case_file if args.case_file else args.case)
+        case = case_from_args(args)
         if args.case_file and not args.plan:
             raise PlanError(f"a case file needs its plan: pass --plan (make one: scripts/plan.py --case-file {args.case_file})")
         plan_path = args.plan or shipped_plan_path(case.name)

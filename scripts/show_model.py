@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mjdetumble.cases import CaseError, load_case
+from mjdetumble.cases import CaseError, add_case_arguments, case_from_args
 from mjdetumble.initial import initial_state
 from mjdetumble.io import atomic_write_json
 from mjdetumble.params import load_model
@@ -21,14 +21,13 @@ from mjdetumble.params import load_model
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--case", default="1", help="packaged case name or number (default 1)")
-    parser.add_argument("--case-file", help="a case TOML file (overrides --case)")
+    add_case_arguments(parser)
     parser.add_argument("--out", type=Path, default=Path("out/model"), help="output folder")
     parser.add_argument("--camera", default="overview", help="camera: overview, side or top")
     parser.add_argument("--no-render", action="store_true", help="skip the PNG")
     args = parser.parse_args(argv)
     try:
-        case = load_case(args.case_file or args.case)
+        case = case_from_args(args)
         model = load_model()
         st = initial_state(model, case)
     except CaseError as exc:

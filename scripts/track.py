@@ -32,7 +32,7 @@ import numpy as np
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from mjdetumble import tracking  # noqa: E402
-from mjdetumble.cases import CaseError, load_case  # noqa: E402
+from mjdetumble.cases import CaseError, add_case_arguments, case_from_args  # noqa: E402
 from mjdetumble.io import atomic_savez, atomic_write_json  # noqa: E402
 from mjdetumble.params import load_model  # noqa: E402
 from mjdetumble.planning import PlanError, load_plan, shipped_plan_path  # noqa: E402
@@ -45,9 +45,7 @@ def _parser() -> argparse.ArgumentParser:
     d = tracking.TrackOptions()
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add = ap.add_argument
-    src = ap.add_mutually_exclusive_group()
-    src.add_argument("--case", default="1", help="packaged case name or number (default 1)")
-    src.add_argument("--case-file", type=Path, help="a case TOML file instead of a packaged case (needs --plan)")
+    add_case_arguments(ap, file_help="a case TOML file instead of a packaged case (needs --plan)")
     add("--plan", type=Path, help="plan file (default: the plan shipped for the case, mjdetumble/plans/<case>.json)")
     add("--out", type=Path, help="output folder (default out/<case>)")
     add("--json", type=Path, help="metrics file (default <out>/metrics.json)")
@@ -99,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     render = args.render or args.video is not None
     frame_dt, speed = None, 1.0
     try:
-        case = load_case(args.case_file if args.case_file else args.case)
+        case = case_from_args(args)
         if args.case_file and not args.plan:
             raise PlanError(f"a case file needs its plan: pass --plan (make one: scripts/plan.py --case-file {args.case_file})")
         plan_path = args.plan or shipped_plan_path(case.name)

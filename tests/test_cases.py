@@ -91,3 +91,19 @@ def test_overrides_make_a_new_case_with_its_own_digest():
         with_overrides(c, duration=-1.0)
     with pytest.raises(CaseError, match="range"):
         with_overrides(c, range_deg=95.0)
+
+
+def test_scripts_case_options(tmp_path):
+    """--case / --case-file as every script parses them; a missing file is a CaseError."""
+    import argparse
+
+    from mjdetumble.cases import CaseError, add_case_arguments, case_from_args
+
+    ap = argparse.ArgumentParser()
+    add_case_arguments(ap)
+    assert case_from_args(ap.parse_args([])).name == "case1"
+    assert case_from_args(ap.parse_args(["--case", "2"])).name == "case2"
+    with pytest.raises(CaseError, match="does not exist"):
+        case_from_args(ap.parse_args(["--case-file", str(tmp_path / "none.toml")]))
+    with pytest.raises(SystemExit):
+        ap.parse_args(["--case", "2", "--case-file", "x.toml"])

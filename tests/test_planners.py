@@ -76,6 +76,7 @@ def test_gauss_newton_null_space_probes_keep_the_first_order_residual_change():
     cand = seen[2]  # after the start and the finite-difference batch: 4 line-search fractions, then 3 probes
     assert cand.shape == (7, 6)
     r = cand @ A.T - b
-    np.testing.assert_allclose(r[4:], np.broadcast_to(r[0], r[4:].shape), atol=1e-11)  # the full step's residual (zero, to the finite-difference Jacobian)
+    # the full step's residual (zero, to the finite-difference Jacobian)
+    np.testing.assert_allclose(r[4:], np.broadcast_to(r[0], r[4:].shape), atol=1e-11)
     assert np.all(np.linalg.norm(cand[4:] - cand[0], axis=1) > 1e-3)  # but elsewhere
     assert res.evaluations == 1 + 6 + 7 and res.success
