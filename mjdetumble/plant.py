@@ -33,10 +33,18 @@ class Plant:
     Args:
         xml_path: scene file (default assets/scene.xml).
         model: if given, its masses and inertias replace the compiled ones (same geometry).
+        mj_model: an already compiled scene to use instead of ``xml_path`` (e.g. one edited through
+            ``mujoco.MjSpec`` with elements appended, as ``thrusters_plant.ThrusterPlant`` does); every
+            element is resolved by name, so appended elements may sit anywhere.
+
+    Raises:
+        ValueError: both ``xml_path`` and ``mj_model``, or a scene missing named bodies, joints or welds.
     """
 
-    def __init__(self, xml_path: str | None = None, *, model: Model | None = None):
-        self.mj = mujoco.MjModel.from_xml_path(str(xml_path or asset_path("scene.xml")))
+    def __init__(self, xml_path: str | None = None, *, model: Model | None = None, mj_model: mujoco.MjModel | None = None):
+        if mj_model is not None and xml_path is not None:
+            raise ValueError("give a scene file or a compiled model, not both")
+        self.mj = mj_model if mj_model is not None else mujoco.MjModel.from_xml_path(str(xml_path or asset_path("scene.xml")))
         if model is not None:
             apply_model_parameters(self.mj, model)
         self.data = mujoco.MjData(self.mj)

@@ -21,7 +21,7 @@ import numpy as np
 
 from .params import JOINT_NAMES, Model
 from .paths import asset_path
-from .plant import Plant, PlantWarning, apply_model_parameters
+from .plant import Plant, PlantWarning
 
 _LOCK_SOLIMP = (0.999, 0.9999, 0.001, 0.5, 2.0)  # as the grasp welds (scene.xml)
 
@@ -101,20 +101,11 @@ class ThrusterPlant(_ThrusterAccess, Plant):
 
     def __init__(self, pairs: Sequence, *, xml_path: str | None = None, model: Model | None = None,
                  lock_solref: tuple[float, float] = (0.002, 1.0)):
-        super().__init__(xml_path, model=model)
         spec = mujoco.MjSpec.from_file(str(xml_path or asset_path("scene.xml")))
         add_thrusters(spec, pairs, joint="base_free")
         add_joint_locks(spec, JOINT_NAMES, solref=lock_solref)
-        mj = spec.compile()
-        if model is not None:
-            apply_model_parameters(mj, model)
-        # only elements were appended: every id Plant resolved is unchanged (checked)
-        for kind, ids in ((mujoco.mjtObj.mjOBJ_BODY, self.body_id), (mujoco.mjtObj.mjOBJ_JOINT, self.joint_id)):
-            if any(mujoco.mj_name2id(mj, kind, n) != i for n, i in ids.items()):
-                raise RuntimeError("adding thrusters renumbered the scene's bodies or joints")
-        if [mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_ACTUATOR, f"motor_{n}") for n in JOINT_NAMES] != list(self._act):
-            raise RuntimeError("adding thrusters renumbered the joint motors")
-        self.mj, self.data = mj, mujoco.MjData(mj)
+        super().__init__(model=model, mj_model=spec.compile())  # Plant resolves every element by name
+        mj = self.mj
         self._thr = {p.name: mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_ACTUATOR, thruster_actuator_name(p.name)) for p in pairs}
         self._lock = np.array([mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_EQUALITY, lock_name(n)) for n in JOINT_NAMES])
         mujoco.mj_forward(self.mj, self.data)

@@ -40,3 +40,20 @@ def test_free_drift_keeps_welds_tight(drift):
     assert drift["pos"] <= 1e-6
     assert drift["rot"] <= 1e-5
     assert drift["warnings"] == {}
+
+
+def test_plant_from_an_edited_compiled_scene():
+    """A scene compiled elsewhere (elements appended through MjSpec) is addressed by name; not both sources."""
+    import mujoco
+
+    from mjdetumble.paths import asset_path
+    from mjdetumble.plant import Plant
+
+    spec = mujoco.MjSpec.from_file(str(asset_path("scene.xml")))
+    spec.worldbody.add_body(name="marker", pos=[5.0, 0.0, 0.0]).add_geom(size=[0.1, 0, 0])
+    plant = Plant(mj_model=spec.compile())
+    ref = Plant()
+    np.testing.assert_array_equal(plant.joint_angles(), ref.joint_angles())
+    assert plant.body_id.keys() == ref.body_id.keys()
+    with pytest.raises(ValueError, match="not both"):
+        Plant(str(asset_path("scene.xml")), mj_model=spec.compile())
