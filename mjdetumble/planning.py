@@ -229,24 +229,20 @@ def start_pool(problem: PlanProblem, *, seed: int, size: int, kind: str = "local
 
 
 def _attempts(problem, *, seed, stages):
-    """Yield Gauss-Newton attempts, (k, 24) arrays of starts, stage by stage.
+    """Yield Gauss-Newton starts, (1, 24) each, stage by stage.
 
-    A pool is drawn only when the previous stages' attempts are used up. ``stages``: (kind, size,
-    starts, together) tuples: the best ``starts`` regular vectors of the pool, one attempt each or
-    (``together``) all in one attempt.
+    A pool is drawn only when the previous stages' starts are used up. ``stages``: (kind, size,
+    starts) triples: the best ``starts`` regular vectors of each pool.
     """
-    for s, (kind, size, starts, together) in enumerate(stages):
+    for s, (kind, size, starts) in enumerate(stages):
         if not starts:
             continue
         X, J = start_pool(problem, seed=seed + s, size=size, kind=kind)
         keep = np.flatnonzero(J < FAILED_COST)[:starts]
         if s == 0 and not keep.size:
             keep = np.arange(1)  # the first stage always yields its best start (GN then reports it stalled)
-        if together:
-            yield X[keep]
-        else:
-            for k in keep:
-                yield X[k : k + 1]
+        for k in keep:
+            yield X[k : k + 1]
 
 
 _COARSE_FACTORS = (4, 2)  # automatic coarse rollout steps, as multiples of the problem's step
@@ -277,8 +273,8 @@ def coarse_step(problem: PlanProblem, x0: np.ndarray, coarse_dt: float | str | N
     return None
 
 
-def _gn_attempt(problem: PlanProblem, X0: np.ndarray, *, seed: int, goal: float, coarse_dt, progress, opts) -> OptResult:
-    """One Gauss-Newton attempt from the starts X0 (k, 24), run together: a coarse stage, then the fine rollout.
+def _gn_attempt(problem: PlanProblem, x0: np.ndarray, *, seed: int, goal: float, coarse_dt, progress, opts) -> OptResult:
+    """One Gauss-Newton attempt from the start x0 (24,) or (1, 24): a coarse stage, then the fine rollout.
 
     The coarse stage runs Gauss-Newton on the residual of rollouts at a larger step c, shifted by a
     constant so that it equals the fine residual at the last iterate (space mapping: the coarse model
@@ -291,8 +287,8 @@ def _gn_attempt(problem: PlanProblem, X0: np.ndarray, *, seed: int, goal: float,
     residual alone. The returned cost is always the fine one.
     """
     lo, hi = problem.lower, problem.upper
-    X0 = np.atleast_2d(np.asarray(X0, float))
-    c = coarse_step(problem, X0[0], coarse_dt)  # judged at the best start
+    x = np.asarray(x0, float).reshape(-1)
+    c = coarse_step(problem, x, coarse_dt)
     evals, its, hist = 0, 0, []
 
     def add(res: OptResult) -> None:
@@ -308,9 +304,8 @@ def _gn_attempt(problem: PlanProblem, X0: np.ndarray, *, seed: int, goal: float,
             r, ok = problem.residual(X, dt=c)
             return np.where(ok[:, None], r + shift, 0.0), ok
 
-        init = X0  # all starts at first; after a fine check, the one that reached the coarse goal
         for _ in range(_COARSE_OUTER):
-            res = METHODS["gn"](coarse, lo, hi, seed=seed, goal=goal * _COARSE_GOAL, init=init, progress=progress, **opts)
+            res = METHODS["gn"](coarse, lo, hi, seed=seed, goal=goal * _COARSE_GOAL, init=x[None], progress=progress, **opts)
             add(res)
             x = res.x
             rf, okf = problem.residual(x[None])
@@ -319,17 +314,14 @@ def _gn_attempt(problem: PlanProblem, X0: np.ndarray, *, seed: int, goal: float,
                 hist[-1] = Jf
                 msg = f"GN: J = {Jf:.3e} after {its} iterations (coarse stage at dt {c:g} s): {Status.GOAL.value}"
                 return OptResult(x.copy(), Jf, Status.GOAL, msg, evals, its, np.array(hist))
-            if not (res.success and okf[0]):  # the coarse stage stalled: these starts lead nowhere, try the next
+            if not (res.success and okf[0]):  # the coarse stage stalled: this start leads nowhere, try the next
                 msg = f"GN: J = {Jf:.3e} after {its} iterations (coarse stage at dt {c:g} s): {res.status.value}"
                 return OptResult(x.copy(), Jf, res.status, msg, evals, its, np.array(hist))
             rc, okc = problem.residual(x[None], dt=c)
             if not okc[0]:
                 break
             shift = rf[0] - rc[0]
-            init = x[None]
-    else:
-        x = X0
-    res = METHODS["gn"](problem.residual, lo, hi, seed=seed, goal=goal, init=np.atleast_2d(x), progress=progress, **opts)
+    res = METHODS["gn"](problem.residual, lo, hi, seed=seed, goal=goal, init=x[None], progress=progress, **opts)
     add(res)
     return OptResult(res.x, res.cost, res.status, res.message, evals, its, np.array(hist))
 
@@ -357,17 +349,12 @@ def _gn_with_restarts(
     usually suffices: Case 1, 5-20 iterations); then the best ``wide_restarts`` regular vectors of a
     pool over the central 30 % of the box (Case 2 needs this stage: its gentle starts end in a local
     minimum near J = 0.07, and about one wide start in four reaches the goal); then the best
-    ``global_restarts`` of a uniform pool over the whole box. (Running a stage's starts together in
-    one batch, which ``_attempts`` supports, cost Case 2 more rollouts and no less time: measured.)
-    Each attempt runs a coarse stage first (``coarse_dt``, see ``_gn_attempt`` and ``coarse_step``).
+    ``global_restarts`` of a uniform pool over the whole box. Each attempt runs a coarse stage
+    first (``coarse_dt``, see ``_gn_attempt`` and ``coarse_step``).
     """
     opts = {"gentle": problem.gentle, "jacobian_every": 2, "radius": 0.5, "patience": 4, "null_probes": 4} | opts
     r0, c0 = problem.rollouts, problem.coarse_rollouts
-    stages = [
-        ("local", pool, restarts, False),
-        ("wide", wide_pool, wide_restarts, False),
-        ("uniform", global_pool, global_restarts, False),
-    ]
+    stages = [("local", pool, restarts), ("wide", wide_pool, wide_restarts), ("uniform", global_pool, global_restarts)]
     inits = [np.atleast_2d(init)] if init is not None else _attempts(problem, seed=seed, stages=stages)
     total_evals, total_it, hist, best, k = 0, 0, [], None, -1
     for k, X0 in enumerate(inits):
