@@ -65,7 +65,6 @@ for _i in range(1, N_BODIES + 2):
         _ANC[_i, _k - 1] = 1.0
         _k = K.PARENT[_k]
 _N_SEG = N_BODIES + 1
-_SIGN = np.where(K.ALPHA_MASK, 1.0, -1.0)[:, None]  # closure Jacobian sign: Arm-alpha side +, Arm-beta side -
 # body Jacobian template: identity blocks for v_b and w_b; -skew(p_i) entries filled per state
 _J0 = np.zeros((N_BODIES, 6, N_V))
 _J0[:, [0, 1, 2, 3, 4, 5], [0, 1, 2, 3, 4, 5]] = 1.0
@@ -151,7 +150,7 @@ def tree_terms(model: Model, theta: np.ndarray, nu: np.ndarray, fr: K.Frames | N
     # cut weld H17 Jacobian (kinematics.closure_jacobian) and velocity error
     # each joint's moment arm to the weld point on its side of the cut (G for Arm-alpha, E for Arm-beta)
     side = np.where(K.ALPHA_MASK[:, None], kxo[..., N_BODIES], kxo[..., N_BODIES + 1])  # (..., 14, 3)
-    G = np.swapaxes(np.concatenate([side, k], -1) * _SIGN, -1, -2)  # (..., 6, 14)
+    G = np.swapaxes(np.concatenate([side, k], -1) * K.CLOSURE_SIGN, -1, -2)  # (..., 6, 14), as K.closure_jacobian
     Theta = np.zeros(batch + (6, N_V))
     Theta[..., 6:] = G
     theta_nu = (G @ thd[..., None])[..., 0]

@@ -32,7 +32,7 @@ for _i in range(N_BODIES):
 ALPHA_MASK = np.zeros(N_JOINTS, dtype=bool)
 ALPHA_MASK[list(ALPHA_JOINTS)] = True
 BETA_MASK = ~ALPHA_MASK
-_CLOSURE_SIGN = np.where(ALPHA_MASK, 1.0, -1.0)[:, None]  # Arm-alpha joints move the grasp point +, Arm-beta's B15 -
+CLOSURE_SIGN = np.where(ALPHA_MASK, 1.0, -1.0)[:, None]  # Arm-alpha joints move the grasp point +, Arm-beta's B15 -
 
 
 @dataclasses.dataclass
@@ -206,7 +206,7 @@ def closure_jacobian(fr: Frames) -> np.ndarray:
     k = fr.joint_axis
     side = np.where(ALPHA_MASK[:, None], fr.grasp_beta_pos[..., None, :], fr.ee_beta_pos[..., None, :])
     lin = cross3(k, side - fr.joint_pos)
-    return np.swapaxes(np.concatenate([lin, k], -1) * _CLOSURE_SIGN, -1, -2)
+    return np.swapaxes(np.concatenate([lin, k], -1) * CLOSURE_SIGN, -1, -2)
 
 
 def body_jacobians(fr: Frames) -> np.ndarray:
