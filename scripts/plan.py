@@ -67,6 +67,8 @@ def main(argv=None) -> int:
             ap.error("--coarse-dt must be 'auto', 0 or a positive number of seconds")
     if min(args.restarts, args.wide_restarts, args.global_restarts) < 0:
         ap.error("--restarts, --wide-restarts and --global-restarts must not be negative")
+    if args.seed < 0:
+        ap.error("--seed must not be negative")
     if not args.dt > 0:
         ap.error("--dt must be positive")
     try:

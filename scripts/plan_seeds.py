@@ -31,6 +31,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.pso_max_iter < 1:
         ap.error("--pso-max-iter must be at least 1")
+    if min(args.seeds) < 0:
+        ap.error("--seeds must not be negative")
     try:
         case = case_from_args(args)
     except CaseError as exc:

@@ -121,6 +121,7 @@ def test_seed_study_file(model, case1, tmp_path):
         (["--coarse-dt", "-1"], "--coarse-dt must be 'auto', 0 or a positive"),
         (["--wide-restarts", "-2"], "must not be negative"),
         (["--dt", "0"], "--dt must be positive"),
+        (["--seed", "-1"], "--seed must not be negative"),
     ],
 )
 def test_plan_cli_refuses_bad_options(tmp_path, args, message):
