@@ -46,6 +46,51 @@ def test_the_continuation_matches_angle_rate_and_acceleration_at_the_switch(nomi
         continuation(problem.family, 60.0, theta=th, theta_dot=thd, theta_ddot=thdd)
 
 
+@pytest.mark.parametrize("ts", [13.0, 20.0, 41.5])
+def test_the_blended_continuation_matches_the_measured_start_and_keeps_the_running_plan(nominal, ts):
+    """blend > 0: the measured angle, rate and acceleration at the switch, the running plan itself after the blend."""
+    problem, p = nominal
+    fam = problem.family
+    rng = np.random.default_rng(2)
+    th, thd, thdd = (v[0] for v in fam.evaluate(p.x, np.array([ts])))
+    meas = th + 1e-3 * rng.normal(size=8), thd + 1e-3 * rng.normal(size=8), thdd + 0.05 * rng.normal(size=8)
+    new = continuation(fam, ts, theta=meas[0], theta_dot=meas[1], theta_ddot=meas[2], x=p.x, blend=2.0)
+    warm = warm_start(fam, p.x, ts, new)
+    for got, want in zip(new.evaluate(warm, np.array([0.0])), meas, strict=True):
+        np.testing.assert_allclose(got[0], want, atol=1e-12)
+    t = np.linspace(2.0, new.duration, 13)  # from the blend's end on: the running plan, exactly
+    for a, b in zip(fam.evaluate(p.x, ts + t), new.evaluate(warm, t), strict=True):
+        np.testing.assert_allclose(b, a, atol=1e-10)
+    # the same measurement without the blend bends the whole rest of the path (what stalled Case 2's re-plans)
+    old = continuation(fam, ts, theta=meas[0], theta_dot=meas[1], theta_ddot=meas[2])
+    t = np.linspace(0.0, new.duration, 81)
+    dev_blend = np.abs(new.evaluate(warm, t)[0] - fam.evaluate(p.x, ts + t)[0]).max()
+    dev_old = np.abs(old.evaluate(warm_start(fam, p.x, ts, old), t)[0] - fam.evaluate(p.x, ts + t)[0]).max()
+    assert dev_blend < 5e-3 < 0.1 < dev_old
+    with pytest.raises(ValueError, match="decision vector"):
+        continuation(fam, ts, theta=th, theta_dot=thd, theta_ddot=thdd, blend=2.0)
+    with pytest.raises(ValueError, match="time left"):
+        continuation(fam, ts, theta=th, theta_dot=thd, theta_ddot=thdd, x=p.x, blend=fam.duration)
+
+
+def test_the_blend_terms_have_the_stated_start_and_vanish_at_its_end():
+    from mjdetumble.planning.trajectory import JointTrajectories
+
+    z = np.zeros(8)
+    p, v, b = np.linspace(-1, 1, 8), np.linspace(0.5, -0.3, 8), np.linspace(0.2, 0.9, 8)
+    fam = JointTrajectories(10.0, z, np.full(8, 0.5), z, start_term=3.0, start_b=b, start_p=p, start_v=v)
+    S, S1, S2 = fam._start(np.array([0.0, 3.0, 5.0]))
+    for got, want in zip((S[0], S1[0], S2[0]), (p, v, b), strict=True):
+        np.testing.assert_allclose(got, want, atol=1e-14)
+    assert not np.any(S[1:]) and not np.any(S1[1:]) and not np.any(S2[1:])
+    h = 1e-5  # the derivatives are those of S
+    t = np.array([1.1 - h, 1.1, 1.1 + h])
+    S, S1, S2 = fam._start(t)
+    np.testing.assert_allclose((S[2] - S[0]) / (2 * h), S1[1], rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose((S1[2] - S1[0]) / (2 * h), S2[1], rtol=1e-7, atol=1e-9)
+    assert "start_p" in fam.spec() and "start_p" not in JointTrajectories(10.0, z, np.full(8, 0.5), z).spec()
+
+
 def test_measured_state_closes_the_loop(model, case1, state1):
     rng = np.random.default_rng(1)
     th = state1.theta + 2e-6 * rng.normal(size=14)

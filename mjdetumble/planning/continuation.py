@@ -37,9 +37,22 @@ RATE_GROWTH = None
 
 
 def continuation(
-    family: JointTrajectories, t_switch: float, *, theta: np.ndarray, theta_dot: np.ndarray, theta_ddot: np.ndarray
+    family: JointTrajectories, t_switch: float, *, theta: np.ndarray, theta_dot: np.ndarray, theta_ddot: np.ndarray,
+    x: np.ndarray | None = None, blend: float = 0.0,
 ) -> JointTrajectories:
     """The continuation family of a maneuver at ``t_switch`` (its range kept, its start matched).
+
+    Two forms (docs/replanning.md, "Re-plan"):
+
+    * ``blend = 0``: the polynomial's a_0..a_2 are set by the measured angle, rate and acceleration
+      (``JointTrajectories.from_initial``). The running plan is a member only if the measurement
+      equals its reference: a tracking error in the acceleration moves a_2 = T'^2 P''(0) / 2, and
+      with it the whole remaining path (T' = 40 s: an error of 0.05 rad/s^2 bends it by tenths of a
+      radian), which is what stalled Case 2's re-plans.
+    * ``blend > 0`` (needs the running plan ``x``): the polynomial's a_0..a_2 are the running plan's
+      own, re-expanded at the switch, and the difference between the measured and the planned P,
+      P' and P'' at the switch is carried by the start term over ``blend`` seconds. The running
+      plan is then a member of the family exactly (``warm_start``), up to that short transient.
 
     Args:
         family: the running maneuver's family (t = 0 at its start).
@@ -47,30 +60,64 @@ def continuation(
         theta: (8,) the selected joints' angles at the switch, rad.
         theta_dot: (8,) their rates, rad/s.
         theta_ddot: (8,) their accelerations, rad/s^2.
+        x: (24,) the running plan's decision vector (needed with ``blend``).
+        blend: the start term's length t_b, s (0: the first form), at most the time left.
 
     Returns:
         The family of the rest of the maneuver (t = 0 at the switch, duration T - t_switch).
 
     Raises:
-        ValueError: a switch outside the maneuver or inside its start term, or joints with different ranges.
+        ValueError: a switch outside the maneuver or inside its start term, joints with different
+            ranges, a blend without the plan or longer than the time left, or an angle outside the range.
     """
     amp = np.asarray(family.amplitude, float)
     if not np.allclose(amp, amp[0], rtol=0, atol=1e-15):
         raise ValueError("the continuation keeps one half-range for every joint; this family has several")
     if not (family.start_term <= t_switch < family.duration):
         raise ValueError(f"switch at {t_switch} s outside [{family.start_term}, {family.duration}) s of the maneuver")
-    return JointTrajectories.from_initial(
-        theta, theta_dot, half_range=float(amp[0]), duration=family.duration - t_switch, theta_ddot0=theta_ddot,
-        center=family.center,
+    rest = family.duration - t_switch
+    if blend <= 0:
+        return JointTrajectories.from_initial(
+            theta, theta_dot, half_range=float(amp[0]), duration=rest, theta_ddot0=theta_ddot, center=family.center,
+        )
+    if x is None:
+        raise ValueError("a blended continuation needs the running plan's decision vector x")
+    if not (blend <= rest):
+        raise ValueError(f"the blend ({blend} s) must not be longer than the time left ({rest} s)")
+    b = _reexpanded(family, x, t_switch)  # the running plan's P in tau' = (t - t_switch) / rest
+    ratio = (np.asarray(theta, float) - family.center) / amp
+    if np.any(np.abs(ratio) >= 1.0 - 1e-9):
+        raise ValueError(f"the angles must lie inside the range c +- A (|theta - c| / A = {np.abs(ratio).max():.6f})")
+    # the measured phase on the running plan's branch of asin: the candidate nearest its P(t_switch)
+    cand = np.stack([np.arcsin(ratio), math.pi - np.arcsin(ratio)])
+    cand = cand + 2 * math.pi * np.round((b[:, 0] - cand) / (2 * math.pi))
+    p0 = cand[np.argmin(np.abs(cand - b[:, 0]), axis=0), np.arange(ratio.size)]
+    p1 = np.asarray(theta_dot, float) / (amp * np.cos(p0))
+    p2 = (np.asarray(theta_ddot, float) / amp + np.sin(p0) * p1**2) / np.cos(p0)
+    return JointTrajectories(
+        float(rest), np.asarray(family.center, float), amp, b[:, 1], a0=b[:, 0], a2=b[:, 2], start_term=float(blend),
+        start_b=p2 - 2 * b[:, 2] / rest**2, start_p=p0 - b[:, 0], start_v=p1 - b[:, 1] / rest,
     )
+
+
+def _reexpanded(family: JointTrajectories, x: np.ndarray, t_switch: float) -> np.ndarray:
+    """(8 joints, 8 powers) the running plan's phase polynomial in tau' = (t - t_switch) / (T - t_switch)."""
+    a = family.coefficients(np.asarray(x, float))
+    s0, r = t_switch / family.duration, 1.0 - t_switch / family.duration  # tau = s0 + r tau'
+    n = a.shape[-1]
+    # a'_k = sum_j a_j C(j, k) s0^(j-k) r^k
+    M = np.array([[math.comb(j, k) * s0 ** (j - k) * r**k if j >= k else 0.0 for k in range(n)] for j in range(n)])
+    return a @ M
 
 
 def warm_start(family: JointTrajectories, x: np.ndarray, t_switch: float, new: JointTrajectories) -> np.ndarray:
     """The running plan as a decision vector of the continuation ``new`` at ``t_switch`` (module docstring).
 
-    The continuation's phase starts on the principal branch of asin; where the running phase sits
-    on the other branch (cos P < 0), the same angles come from pi - P: the re-expanded polynomial
-    is mapped by P' = sigma P + kappa (sigma = +-1) onto the continuation's start phase.
+    A blended continuation (``continuation(..., blend > 0)``) keeps the running plan's polynomial:
+    the warm start is its a_6, a_7 and p_f re-expanded. Otherwise the continuation's phase starts
+    on the principal branch of asin; where the running phase sits on the other branch (cos P < 0),
+    the same angles come from pi - P: the re-expanded polynomial is mapped by P' = sigma P + kappa
+    (sigma = +-1) onto the continuation's start phase.
 
     Args:
         family: the running maneuver's family.
@@ -81,16 +128,13 @@ def warm_start(family: JointTrajectories, x: np.ndarray, t_switch: float, new: J
     Returns:
         (24,) [a_6, a_7, p_f] of the running plan re-expanded in tau' = (t - t_switch) / (T - t_switch).
     """
-    a = family.coefficients(np.asarray(x, float))  # (8 joints, 8 powers)
-    s0, r = t_switch / family.duration, 1.0 - t_switch / family.duration  # tau = s0 + r tau'
-    n = a.shape[-1]
-    # a'_k = sum_j a_j C(j, k) s0^(j-k) r^k
-    M = np.array([[math.comb(j, k) * s0 ** (j - k) * r**k if j >= k else 0.0 for k in range(n)] for j in range(n)])
-    b = a @ M  # b[:, 0] = P(t_switch)
-    sigma = np.where(np.cos(b[:, 0]) * np.cos(new.a0) < 0, -1.0, 1.0)
-    kappa = new.a0 - sigma * b[:, 0]
+    b = _reexpanded(family, x, t_switch)  # b[:, 0] = P(t_switch)
     nj = family.n_joints
     pf = np.asarray(x, float)[2 * nj:]
+    if new.start_term > 0:
+        return np.concatenate([b[:, 6], b[:, 7], pf])
+    sigma = np.where(np.cos(b[:, 0]) * np.cos(new.a0) < 0, -1.0, 1.0)
+    kappa = new.a0 - sigma * b[:, 0]
     return np.concatenate([sigma * b[:, 6], sigma * b[:, 7], sigma * pf + kappa])
 
 

@@ -327,9 +327,10 @@ def family_from_spec(spec: dict) -> JointTrajectories:
     if spec.get("family") != FAMILY:
         raise PlanError(f"unknown trajectory family {spec.get('family')!r} (this code knows {FAMILY!r})")
     arr = {k: np.asarray(spec[k], float) for k in ("center", "amplitude", "a0", "a1", "a2", "start_b")}
+    blend = {k: np.asarray(spec[k], float) for k in ("start_p", "start_v") if spec.get(k) is not None}
     try:
         return JointTrajectories(float(spec["duration"]), arr["center"], arr["amplitude"], arr["a1"], a0=arr["a0"],
-                                 a2=arr["a2"], start_term=float(spec["start_term_s"]), start_b=arr["start_b"])
+                                 a2=arr["a2"], start_term=float(spec["start_term_s"]), start_b=arr["start_b"], **blend)
     except ValueError as exc:
         raise PlanError(f"the plan's family: {exc}") from None
 

@@ -36,11 +36,15 @@ FAMILY_SCHEMA = Table("family", (
     Field("center", "numbers", "rad", "c_i, the range's centres", length=_N_SEL, low=-2 * math.pi, high=2 * math.pi),
     Field("amplitude", "numbers", "rad", "A_i, the half-ranges (the case's range_deg)", length=_N_SEL, low=0,
           high=math.pi / 2, low_open=True),
-    Field("a0", "numbers", "", "a_i0 = P_i(0) (asin of the start's place in the range)", length=_N_SEL,
-          low=-math.pi / 2, high=math.pi / 2),
+    Field("a0", "numbers", "", "a_i0 = P_i(0) (asin of the start's place in the range; a blended continuation's "
+          "keeps the running plan's branch)", length=_N_SEL, low=-2 * math.pi, high=2 * math.pi),
     Field("a1", "numbers", "", "a_i1 = T P_i'(0)", length=_N_SEL),
     Field("a2", "numbers", "", "a_i2 = T^2 P_i''(0) / 2 (zero with a start term)", length=_N_SEL),
     Field("start_b", "numbers", "1/s^2", "b_i, the start term's P''(0) (zero without one)", length=_N_SEL),
+    Field("start_p", "numbers", "rad", "p_i, the start term's P(0) (a blended continuation's; absent: zero)", None,
+          length=_N_SEL),
+    Field("start_v", "numbers", "1/s", "v_i, the start term's P'(0) (a blended continuation's; absent: zero)", None,
+          length=_N_SEL),
 ), doc="`family`: the trajectory family the plan was made in (`JointTrajectories.spec()`, docs/planning.md).")
 
 DECISION_SCHEMA = Table("decision", (

@@ -22,7 +22,10 @@ Two generalizations keep every one of those properties (``from_initial``'s keywo
 * a start term of length t_b inside the sine, S_i(t) = b_i t_b^2 s^2 (1 - s)^4 / 2 with
   s = t / t_b (zero from t_b on): S(0) = S'(0) = 0 and S''(0) = b_i, so the start acceleration
   is carried by a transient t_b long instead of the polynomial (a 60 s polynomial cannot make a
-  sub-second transient); S, S', S'' vanish at t_b, so the end conditions are untouched.
+  sub-second transient); S, S', S'' vanish at t_b, so the end conditions are untouched. A
+  continuation (``planning.continuation``) also blends a start offset in P and P' over t_b:
+  S_i += p_i (1 + 4s + 10s^2)(1 - s)^4 + v_i t_b s (1 + 4s)(1 - s)^4, whose value, first and
+  second derivatives at s = 0 are (p_i, 0, 0) and (0, v_i, 0), all vanishing at s = 1.
 
 Decision variables (24 numbers, layout ``x.reshape(..., 3, 8)``): row 0 holds a_i6, row 1
 holds a_i7, row 2 holds p_if = P_i(1), the polynomial's end value. The final angle is
@@ -60,6 +63,8 @@ class JointTrajectories:
         a2: (8,) a_i2 = T^2 P_i''(0) / 2 from the polynomial (zero in the paper's family).
         start_term: t_b, the start term's length, s (0: none, the paper's family).
         start_b: (8,) b_i, the start term's P''(0), 1/s^2 (zero without a start term).
+        start_p: (8,) p_i, the start term's P(0), rad (a continuation's blend; zero otherwise).
+        start_v: (8,) v_i, the start term's P'(0), 1/s (a continuation's blend; zero otherwise).
     """
 
     duration: float
@@ -70,10 +75,12 @@ class JointTrajectories:
     a2: np.ndarray | None = None
     start_term: float = 0.0
     start_b: np.ndarray | None = None
+    start_p: np.ndarray | None = None
+    start_v: np.ndarray | None = None
 
     def __post_init__(self):
         zeros = np.zeros_like(np.asarray(self.center, float))
-        for name in ("a0", "a2", "start_b"):
+        for name in ("a0", "a2", "start_b", "start_p", "start_v"):
             if getattr(self, name) is None:
                 object.__setattr__(self, name, zeros.copy())
         if not (0.0 <= self.start_term <= self.duration):
@@ -130,10 +137,14 @@ class JointTrajectories:
 
     def spec(self) -> dict:
         """What defines this family, for plan files (a plan is only valid in the family it was made in)."""
-        return {
+        spec = {
             "family": FAMILY, "duration": self.duration, "start_term_s": self.start_term,
             **{k: np.asarray(getattr(self, k), float).tolist() for k in ("center", "amplitude", "a0", "a1", "a2", "start_b")},
         }
+        for k in ("start_p", "start_v"):  # a continuation's blend only: the files of other families stay as they were
+            if np.any(getattr(self, k)):
+                spec[k] = np.asarray(getattr(self, k), float).tolist()
+        return spec
 
     def _start(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The start term's (S, S', S'') at times t (n,), each (n, 8); zero without one."""
@@ -148,7 +159,19 @@ class JointTrajectories:
         g1 = 2 * s * u**4 - 4 * s**2 * u**3
         g2 = 2 * u**4 - 16 * s * u**3 + 12 * s**2 * u**2
         b = self.start_b
-        return b * tb**2 * g / 2, b * tb * g1 / 2, b * g2 / 2
+        S, S1, S2 = b * tb**2 * g / 2, b * tb * g1 / 2, b * g2 / 2
+        if np.any(self.start_p) or np.any(self.start_v):
+            p, v = self.start_p, self.start_v
+            hp = (1 + 4 * s + 10 * s**2) * u**4  # value 1, slope and curvature 0 at s = 0
+            hp1 = (4 + 20 * s) * u**4 - 4 * (1 + 4 * s + 10 * s**2) * u**3
+            hp2 = 20 * u**4 - 8 * (4 + 20 * s) * u**3 + 12 * (1 + 4 * s + 10 * s**2) * u**2
+            hv = (s + 4 * s**2) * u**4  # slope 1, value and curvature 0 at s = 0
+            hv1 = (1 + 8 * s) * u**4 - 4 * (s + 4 * s**2) * u**3
+            hv2 = 8 * u**4 - 8 * (1 + 8 * s) * u**3 + 12 * (s + 4 * s**2) * u**2
+            S = S + p * hp + v * tb * hv
+            S1 = S1 + (p * hp1 + v * tb * hv1) / tb
+            S2 = S2 + (p * hp2 + v * tb * hv2) / tb**2
+        return S, S1, S2
 
     @property
     def n_joints(self) -> int:

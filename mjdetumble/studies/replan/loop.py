@@ -205,7 +205,7 @@ class _Loop:
         t_local = t - self.seg.t0
         try:
             fam = continuation(self.seg.family, t_local, theta=state.theta[self.sel], theta_dot=state.theta_dot[self.sel],
-                               theta_ddot=acc)
+                               theta_ddot=acc, x=self.seg.x, blend=o.blend)
             rp = replan(idm, case, state, fam, warm=warm_start(self.seg.family, self.seg.x, t_local, fam), goal=o.goal,
                         dt=o.rollout_dt, seed=o.planner_seed)
         except ValueError as exc:  # e.g. a joint measured on (or, with noise, past) its range's edge: keep the running plan

@@ -13,6 +13,9 @@ _REPLAN_AT = (20.0,)  # (Seconds) docs/replanning.md, "Choosing the window": 10 
 _ID_SAMPLE_DT = 0.5  # (Seconds) identification samples: 2 Hz serve as well as 10 Hz (feasibility notes)
 _NOISY_AVERAGE = _ID_SAMPLE_DT  # (Seconds) with noisy sensors every reading is used: each sample averages its interval
 _ROLLOUT_DT = 0.5  # (Seconds) the re-plan's rollout step (the shipped plans' step)
+# (Seconds) the continuation's blend: the measured-minus-planned phase at a switch fades out over this long
+# (planning.continuation; docs/replanning.md, "The continuation's blend", measured)
+_BLEND = 2.0
 
 
 class ReplanError(ValueError):
@@ -39,6 +42,8 @@ class ReplanOptions:
         sensor_noise: what the controller measures (default exact).
         noise_seed: seed of the sensor noise.
         switch_model: after a re-plan the tracker uses the identified model (False: keeps the nominal one).
+        blend: seconds over which the continuation fades the measured-minus-planned phase out
+            (``planning.continuation.continuation``; 0: the measured start sets the polynomial itself).
     """
 
     replan_at: tuple[float, ...] = _REPLAN_AT
@@ -52,6 +57,7 @@ class ReplanOptions:
     sensor_noise: SensorNoise = NOISE_FREE
     noise_seed: int = 0
     switch_model: bool = True
+    blend: float = _BLEND
 
     def check(self, *, duration: float) -> None:
         """Raises ReplanError on options that cannot run on a maneuver of ``duration`` s."""
@@ -66,6 +72,10 @@ class ReplanOptions:
             raise ReplanError(f"id_average must lie in [0, id_sample_dt = {self.id_sample_dt}] s, got {self.id_average}")
         if self.ridge is not None and not (math.isfinite(self.ridge) and self.ridge > 0):
             raise ReplanError(f"ridge must be positive, got {self.ridge}")
+        left = duration - (times[-1] if times else 0.0)
+        if not (math.isfinite(self.blend) and 0 <= self.blend < left):
+            raise ReplanError(f"blend must lie in [0, {left:g}) s (the time left after the last re-plan), "
+                              f"got {self.blend}")
         if not (self.goal > 0 and self.rollout_dt > 0):
             raise ReplanError("goal and rollout_dt must be positive")
 

@@ -186,8 +186,9 @@ def plan_family(model: Model, case: Case, plan: Plan) -> JointTrajectories:
     """
     spec = getattr(plan, "family", None)
     if spec:
-        arrays = {k: np.asarray(spec[k], float) for k in ("center", "amplitude", "a0", "a1", "a2", "start_b")}
-        return JointTrajectories(float(spec["duration"]), start_term=float(spec.get("start_term_s", 0.0)), **arrays)
+        from mjdetumble.planning.plan_file import family_from_spec
+
+        return family_from_spec(spec)
     from mjdetumble.analytic.initial import initial_state
 
     st = initial_state(model, case)
