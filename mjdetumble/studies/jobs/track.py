@@ -194,7 +194,9 @@ def _announce(o: dict, job: _Job) -> None:
     extra = f", plant inertia error {o['inertia_error']:g} (seed {o['seed']})" if o["inertia_error"] else ""
     print(f"tracking {case.name} ({', '.join(case.selected_names)} controlled; {case.duration:g} s maneuver, "
           f"{o['coast']:g} s coast) with {job.plan_path}", flush=True)
-    print(f"  {o['mode']}, control {1 / o['control_dt']:g} Hz ({o['hold']} hold), lock {1 / o['lock_control_dt']:g} Hz{extra}",
+    sp = tracking.start_phase(job.setup.options, timestep=job.setup.plant.timestep)
+    start = f" ({1 / sp['start_control_dt_s']:g} Hz for the first {sp['start_control_s']:g} s)" if sp["start_control_s"] else ""
+    print(f"  {o['mode']}, control {1 / o['control_dt']:g} Hz{start} ({o['hold']} hold), lock {1 / o['lock_control_dt']:g} Hz{extra}",
           flush=True)
 
 

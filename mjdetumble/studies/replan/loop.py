@@ -31,6 +31,7 @@ from mjdetumble.model.params import N_JOINTS, Model
 from mjdetumble.planning.continuation import continuation, replan, warm_start
 from mjdetumble.planning.trajectory import JointTrajectories, is_locked
 from mjdetumble.studies.replan.options import ReplanError, ReplanOptions, ridge_for
+from mjdetumble.studies.tracking.options import start_steps
 from mjdetumble.util.timing import whole_steps
 
 
@@ -151,6 +152,7 @@ class _Loop:
         self.ts = ts
         self.k_ctrl = whole_steps(track.control_dt, ts, "control period", error=ReplanError)
         self.k_lock = whole_steps(track.lock_control_dt, ts, "lock control period", error=ReplanError)
+        self.n_start, self.k_start = start_steps(track, timestep=ts)  # the capture's transient at the start period
         self.k_id = whole_steps(options.id_sample_dt, ts, "identification sample interval", error=ReplanError)
         self.k_rec = whole_steps(track.sample_dt, ts, "sample interval", error=ReplanError)
         self.n_tf = whole_steps(case.duration, ts, "maneuver duration", error=ReplanError)
@@ -289,7 +291,7 @@ def closed_loop(
     step, tf_vals, next_report = 0, None, 0.0
     while step < lp.n_end:
         maneuver = step < lp.n_tf
-        k = lp.k_ctrl if maneuver else lp.k_lock
+        k = (lp.k_start if step < lp.n_start else lp.k_ctrl) if maneuver else lp.k_lock
         lp.control(step, k * lp.ts)
         if step % lp.k_rec == 0:
             lp.rec_t.append(step * lp.ts)

@@ -17,7 +17,14 @@ from mjdetumble.analytic.initial import InitialState
 from mjdetumble.analytic.spin import omega_principal, transverse_fraction
 from mjdetumble.control.computed_torque import ComputedTorque, SampledHold, joint_inertias
 from mjdetumble.model.params import N_JOINTS
-from mjdetumble.studies.tracking.options import DEFAULT_OPTIONS, TrackingError, TrackOptions, end_steps
+from mjdetumble.studies.tracking.options import (
+    DEFAULT_OPTIONS,
+    TrackingError,
+    TrackOptions,
+    end_steps,
+    maneuver_control_steps,
+    start_steps,
+)
 from mjdetumble.studies.tracking.reference import Reference
 from mjdetumble.studies.tracking.result import Recorder, TrackResult
 from mjdetumble.util.timing import whole_steps
@@ -39,8 +46,9 @@ class Schedule:
     Attributes:
         timestep: plant timestep, s.
         n_maneuver: tf, plant steps.  n_end: end of the run, plant steps.
-        k_control: control period of the maneuver, steps.  k_lock: of the lock, steps.
+        k_control: control period of the maneuver (after its start phase), steps.  k_lock: of the lock, steps.
         steps: (e,) the events' plant steps, increasing.  t: (e,) their times, s.
+        hold_steps: (e,) at a control update, the steps until the next one (the hold's period); 0 elsewhere.
         control, sample, grid, frame: (e,) bool, what happens at each event.
         theta_d, theta_d_dot, theta_d_ddot: (e, 8) the reference there (rad, rad/s, rad/s^2).
     """
@@ -52,6 +60,7 @@ class Schedule:
     k_lock: int
     steps: np.ndarray
     t: np.ndarray
+    hold_steps: np.ndarray
     control: np.ndarray
     sample: np.ndarray
     grid: np.ndarray
@@ -77,15 +86,25 @@ def schedule(reference: Reference, options: TrackOptions, *, timestep: float, fr
     k_frame = whole_steps(frame_every, ts, "frame interval", error=TrackingError) if frame_every else 0
     n_end = end_steps(options, timestep=ts, duration=reference.tf)
 
-    ctrl = np.concatenate([np.arange(0, min(n_man, n_end), k_ctrl), np.arange(n_man, n_end, k_lock)])
+    ctrl = np.concatenate([maneuver_control_steps(options, timestep=ts, n_maneuver=min(n_man, n_end)),
+                           np.arange(n_man, n_end, k_lock)])
     samp = np.concatenate([np.arange(0, n_end + 1, k_samp), [min(n_man, n_end), n_end]])
     grid = np.arange(0, min(n_man, n_end) + 1, k_grid)
     frame = np.arange(0, n_end + 1, k_frame) if k_frame else np.zeros(0, int)
     events = np.unique(np.concatenate([ctrl, samp, grid, frame]).astype(int))
+    # each control update's hold: up to the next update (the lock's period after the last one)
+    hold_steps = np.zeros(events.size, int)
+    n_start, k_start = start_steps(options, timestep=ts)
+    if ctrl.size:  # the last update's period is the one that applies there (a run may stop before tf)
+        last = ctrl[-1]
+        nxt = np.append(ctrl[1:], last + (k_lock if last >= n_man else k_start if last < n_start else k_ctrl))
+    else:
+        nxt = ctrl
+    hold_steps[np.searchsorted(events, ctrl)] = nxt - ctrl
     theta_d, theta_d_dot, theta_d_ddot = reference.on_steps(events, ts, n_man)
     return Schedule(
         timestep=ts, n_maneuver=n_man, n_end=n_end, k_control=k_ctrl, k_lock=k_lock, steps=events, t=events * ts,
-        control=np.isin(events, ctrl), sample=np.isin(events, samp), grid=np.isin(events, grid), frame=np.isin(events, frame),
+        hold_steps=hold_steps, control=np.isin(events, ctrl), sample=np.isin(events, samp), grid=np.isin(events, grid), frame=np.isin(events, frame),
         theta_d=theta_d, theta_d_dot=theta_d_dot, theta_d_ddot=theta_d_ddot,
     )
 
@@ -127,7 +146,7 @@ class Drive:
         if self.mode == "pd":
             plant.set_servo_targets(sel, th_d + self.lead * thd_d)
             return
-        period = (sched.k_control if sched.steps[e] < sched.n_maneuver else sched.k_lock) * sched.timestep
+        period = sched.hold_steps[e] * sched.timestep
         tau = np.zeros(N_JOINTS)
         u = self.controller(plant.joint_angles(), plant.nu(), th_d, thd_d, sched.theta_d_ddot[e])
         tau[sel] = self.hold(u, sched.t[e], period)

@@ -5,11 +5,18 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
+
 from mjdetumble.control.computed_torque import HOLD_MODES
 from mjdetumble.util.timing import whole_steps
 
 MODES = ("computed_torque", "pd")
 _CONTROL_DT = 0.01  # (Seconds) default control period: 100 Hz (docs/tracking.md, "control rate")
+# (Seconds) the start phase's control period and length: the capture's torque transient (Case 2: 0 -> 245 N m within
+# 0.3 s) is tracked at 500 Hz, the rest at 100 Hz. Case 2, first 3 s: base-rate error 2.0e-3 deg/s at 10 ms,
+# 1.5e-4 at 2 ms; from 2 s on 2.1e-4 at 10 ms (docs/planning.md, "Tracking in MuJoCo")
+_START_CONTROL_DT = 0.002
+_START_CONTROL_S = 2.0
 _LOCK_CONTROL_DT = 0.05  # (Seconds) control period of the lock (coast)
 _SAMPLE_DT = 0.1  # (Seconds) recorded histories
 _COAST = 60.0  # (Seconds) default coast after tf
@@ -26,6 +33,10 @@ class TrackOptions:
 
     Attributes:
         control_dt: control period during the maneuver, s (a multiple of the plant timestep).
+        start_control_dt: control period of the maneuver's first ``start_control_s`` seconds, s (a
+            multiple of the plant timestep).
+        start_control_s: length of that start phase, s (0: none; rounded up to a whole number of both
+            periods; the start period is at most ``control_dt``).
         lock_control_dt: control period of the lock after tf, s (holding a steady spin needs no more).
         sample_dt: interval of the recorded histories and diagnostics, s.
         coast: time simulated after tf with the joints locked, s (0 or a multiple of the plant timestep).
@@ -37,6 +48,8 @@ class TrackOptions:
     """
 
     control_dt: float = _CONTROL_DT
+    start_control_dt: float = _START_CONTROL_DT
+    start_control_s: float = _START_CONTROL_S
     lock_control_dt: float = _LOCK_CONTROL_DT
     sample_dt: float = _SAMPLE_DT
     coast: float = _COAST
@@ -51,7 +64,9 @@ class TrackOptions:
             raise TrackingError(f"unknown tracking mode {self.mode!r}; choose from {list(MODES)}")
         if self.hold not in HOLD_MODES:
             raise TrackingError(f"unknown hold {self.hold!r}; choose from {list(HOLD_MODES)}")
-        for name in ("control_dt", "lock_control_dt", "sample_dt", "reference_dt"):
+        if not (math.isfinite(self.start_control_s) and self.start_control_s >= 0):
+            raise TrackingError(f"start_control_s must be >= 0 s, got {self.start_control_s}")
+        for name in ("control_dt", "start_control_dt", "lock_control_dt", "sample_dt", "reference_dt"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise TrackingError(f"{name} must be a positive number of seconds, got {v}")
@@ -69,6 +84,7 @@ class TrackOptions:
         self.validate()
         whole_steps(duration, timestep, "maneuver duration", error=TrackingError)
         whole_steps(self.control_dt, timestep, "control period", error=TrackingError)
+        start_steps(self, timestep=timestep)
         whole_steps(self.lock_control_dt, timestep, "lock control period", error=TrackingError)
         whole_steps(self.sample_dt, timestep, "sample interval", error=TrackingError)
         end_steps(self, timestep=timestep, duration=duration)
@@ -91,6 +107,37 @@ class TrackOptions:
         while total % n:
             n += 1
         return duration / n
+
+
+def start_steps(options: TrackOptions, *, timestep: float) -> tuple[int, int]:
+    """(plant steps of the start phase, plant steps of its control period).
+
+    The start phase's period is never longer than ``control_dt``, and the phase is rounded up to a
+    whole number of both periods (the later updates keep the ``control_dt`` grid).
+
+    Raises:
+        TrackingError: a period that is not a whole number of timesteps.
+    """
+    k_ctrl = whole_steps(options.control_dt, timestep, "control period", error=TrackingError)
+    k_start = min(k_ctrl, whole_steps(options.start_control_dt, timestep, "start control period", error=TrackingError))
+    if not options.start_control_s:
+        return 0, k_start
+    unit = math.lcm(k_ctrl, k_start)
+    return unit * math.ceil(options.start_control_s / timestep / unit - 1e-9), k_start
+
+
+def start_phase(options: TrackOptions, *, timestep: float) -> dict:
+    """The start phase as run (``start_steps``), for result files: start_control_dt_s and start_control_s."""
+    n_start, k_start = start_steps(options, timestep=timestep)
+    return {"start_control_dt_s": k_start * timestep, "start_control_s": n_start * timestep}
+
+
+def maneuver_control_steps(options: TrackOptions, *, timestep: float, n_maneuver: int) -> np.ndarray:
+    """The plant steps of the control updates in [0, n_maneuver): the start phase's, then every ``control_dt``."""
+    k_ctrl = whole_steps(options.control_dt, timestep, "control period", error=TrackingError)
+    n_start, k_start = start_steps(options, timestep=timestep)
+    n_start = min(n_start, n_maneuver)
+    return np.concatenate([np.arange(0, n_start, k_start), np.arange(n_start, n_maneuver, k_ctrl)]).astype(int)
 
 
 def end_steps(options: TrackOptions, *, timestep: float, duration: float) -> int:

@@ -14,7 +14,7 @@ from mjdetumble.planning.problem import Plan, PlanError, PlanProblem, check_fami
 from mjdetumble.planning.torque import torque_profile
 from mjdetumble.studies.tracking.loop import simulate
 from mjdetumble.studies.tracking.measures import metrics
-from mjdetumble.studies.tracking.options import DEFAULT_OPTIONS, TrackOptions
+from mjdetumble.studies.tracking.options import DEFAULT_OPTIONS, TrackOptions, start_phase
 from mjdetumble.studies.tracking.reference import Reference
 from mjdetumble.studies.tracking.result import TrackResult
 
@@ -169,6 +169,7 @@ def run(
         case=s.case.name, case_digest=s.case.digest, model_digest=s.model.digest(), plant_model_digest=s.plant_model.digest(),
         inertia_error=s.inertia_error, seed=s.seed, planned_cost=s.plan.cost, kp=s.case.tracker["kp"], kd=s.case.tracker["kd"],
         lock_control_dt_s=s.options.lock_control_dt, coast_s=s.options.coast,
+        **start_phase(s.options, timestep=s.plant.timestep),
     )
     return CaseRun(case=s.case, plan=s.plan, reference=s.reference, result=result, metrics=met, plant_model=s.plant_model)
 
