@@ -166,6 +166,8 @@ def test_perturbation_changes_the_plant_only(model, case1, plan1):
         (dict(sample_dt=0.0), "sample_dt"),
         (dict(stop_time=0.12345), "stop_time"),  # the end must be a whole number of plant steps
         (dict(coast=0.00025), "coast"),
+        (dict(start_control_dt=0.0007), "start control period"),
+        (dict(start_control_s=-1.0), "start_control_s"),
     ],
 )
 def test_bad_options_are_rejected(opts, match):
@@ -275,3 +277,26 @@ def test_saturation_is_reported_per_joint(model, case1, plan1, first_seconds):
     m = run.metrics
     assert 0.0 < m["saturation_fraction"] < 1.0 and m["saturation_fraction_per_joint"]["H4"] > 0
     assert np.abs(setup.plant.joint_actuator_torques()).max() <= 3.0 + 1e-9
+
+
+def test_the_start_phase_controls_faster_and_keeps_the_later_grid(model, case1, plan1):
+    """2 ms updates for the first 2 s, then every control_dt; each hold lasts until the next update."""
+    from mjdetumble.studies.tracking.loop import schedule
+    from mjdetumble.studies.tracking.options import start_phase
+
+    setup = tracking.prepare(case1, plan1, model=model, options=tracking.TrackOptions(stop_time=3.0))
+    ts = setup.plant.timestep
+    sched = schedule(setup.reference, setup.options, timestep=ts)
+    c = sched.steps[sched.control]
+    t = c * ts
+    np.testing.assert_allclose(np.diff(t[t < 2.0 - 1e-9]), 0.002, atol=1e-12)
+    np.testing.assert_allclose(np.diff(t[t >= 2.0 - 1e-9]), 0.01, atol=1e-12)
+    np.testing.assert_array_equal(sched.hold_steps[sched.control][:-1], np.diff(c))
+    assert sched.hold_steps[sched.control][-1] == round(0.01 / ts)  # stopped before tf: the period that applies there
+    assert not np.any(sched.hold_steps[~sched.control])
+    # rounded up to whole periods of both, and never slower than control_dt; 0 switches it off
+    assert start_phase(tracking.TrackOptions(start_control_s=1.005, control_dt=0.01), timestep=ts) == pytest.approx(
+        {"start_control_dt_s": 0.002, "start_control_s": 1.01})
+    assert start_phase(tracking.TrackOptions(control_dt=0.001), timestep=ts)["start_control_dt_s"] == pytest.approx(0.001)
+    off = schedule(setup.reference, tracking.TrackOptions(stop_time=3.0, start_control_s=0.0), timestep=ts)
+    np.testing.assert_allclose(np.diff(off.steps[off.control] * ts), 0.01, atol=1e-12)
