@@ -46,11 +46,12 @@ def test_the_continuation_matches_angle_rate_and_acceleration_at_the_switch(nomi
         continuation(problem.family, 60.0, theta=th, theta_dot=thd, theta_ddot=thdd)
 
 
-@pytest.mark.parametrize("ts", [13.0, 20.0, 41.5])
-def test_the_blended_continuation_matches_the_measured_start_and_keeps_the_running_plan(nominal, ts):
+@pytest.mark.parametrize("after", [1.0, 5.0, 26.5])
+def test_the_blended_continuation_matches_the_measured_start_and_keeps_the_running_plan(nominal, after):
     """blend > 0: the measured angle, rate and acceleration at the switch, the running plan itself after the blend."""
     problem, p = nominal
     fam = problem.family
+    ts = fam.start_term + after  # a switch after the start term
     rng = np.random.default_rng(2)
     th, thd, thdd = (v[0] for v in fam.evaluate(p.x, np.array([ts])))
     meas = th + 1e-3 * rng.normal(size=8), thd + 1e-3 * rng.normal(size=8), thdd + 0.05 * rng.normal(size=8)
