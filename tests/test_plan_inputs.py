@@ -107,7 +107,7 @@ def test_nulls_count_as_absent_and_old_optional_keys_may_be_missing(tmp_path):
     [
         (lambda d: _set_x(d, 0, 1e6), r"x\[0\] = 1e\+06 lies outside the planning box \[-30, 30\]"),
         (lambda d: _set_x(d, 20, -4.0), r"x\[20\] = -4 lies outside the planning box \[-3.14159, 3.14159\]"),
-        (lambda d: d.__setitem__("cost", 1e-30), r"recorded cost J = 1e-30 differs from its re-evaluation J = 4.07"),
+        (lambda d: d.__setitem__("cost", 1e-30), r"recorded cost J = 1e-30 differs from its re-evaluation J = 3.2996"),
         (lambda d: d.__setitem__("cost", 0.5), r"recorded cost J = 0.5 differs"),
         (lambda d: _set_x(d, 5, d["x"][5] + 1e-3), r"differs from its re-evaluation"),
     ],

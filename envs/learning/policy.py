@@ -8,6 +8,7 @@ acts deterministically (the mean of the Gaussian, clipped to [-1, 1]).
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,12 @@ ALGOS = ("ppo", "sac")
 
 
 def _require_sb3():
+    # PyTorch's CUDA wheels ship triton, which bundles its own LLVM; Mesa's llvmpipe (MUJOCO_GL=egl on a CPU
+    # machine) loads another. Importing triton after a frame was rendered crashed the process (a segfault in
+    # triton/knobs.py, the first Adam optimizer's torch._dynamo import; tests/test_env.py then test_rl_adapter.py).
+    # Training and inference here run on the CPU and never use triton, so torch is told it is absent.
+    if "triton" not in sys.modules:
+        sys.modules["triton"] = None  # import triton -> ImportError, which torch treats as "not installed"
     try:
         import stable_baselines3
     except ImportError as exc:
