@@ -8,6 +8,10 @@ PAPER_INERTIA_ERRORS = (0.01, 0.03)  # paper section 4.3: "1%" and "up to 3%" ra
 PSO_CASE2_MAX_ITER = 300  # PSO iteration budget of Case 2 in the full run (plan.py's default for pso)
 TRIALS = {"quick": 2, "full": 20}  # robustness trials per error level
 COAST = {"quick": 5.0, "full": 60.0}  # (seconds) simulated after tf with the joints locked
+# Beyond the paper: the closed loop (identify the inertia, re-plan at 20 s) on the robustness study's plants
+# (docs/replanning.md); its error levels and trials per level
+REPLAN_ERRORS = {"quick": (0.03,), "full": (0.03,)}
+REPLAN_TRIALS = {"quick": 2, "full": 20}
 SEED = 0  # every seeded step uses this seed
 
 # Tolerance classes of the summary's numbers (relative, absolute), by top-level section of "results".
@@ -17,7 +21,7 @@ SEED = 0  # every seeded step uses this seed
 # room for the last bits of roundoff (e.g. another BLAS thread split); anything larger is a real change.
 TOLERANCES: dict[str, tuple[float, float]] = {"analytic": (1e-9, 1e-15), "simulation": (1e-6, 1e-12)}
 SECTION_CLASS = {"initial": "analytic", "plan": "analytic", "track": "simulation", "robustness": "simulation",
-                 "fuel": "simulation", "crossval": "simulation"}
+                 "replan": "simulation", "fuel": "simulation", "crossval": "simulation"}
 
 # Copied into docs/figures/reproduction/ from the full run: (file, step, file in the step folder).
 FIGURES: tuple[tuple[str, str, str], ...] = (

@@ -63,6 +63,21 @@ def _plan_rows(S: dict) -> list[str]:
     return out
 
 
+def _replan_rows(S: dict) -> list[str]:
+    text, R = data("report.toml"), S["results"].get("replan", {})
+    if not R:
+        return [text["replan"]["not_run"].format(note=status_note(S, "replan_case1"))]
+    rows = []
+    for c, r in R.items():
+        for e, lv in r["levels"].items():
+            f, o = lv["transverse_fraction"], lv["open_loop_predicted_transverse_fraction_tf"]
+            rows.append([c, f"{100 * float(e):g} %", f"{lv['ok']}/{lv['ok'] + lv['failed']}",
+                         " / ".join(fmt(f[q]) for q in ("median", "p95", "max")), fmt(o["p95"]),
+                         fmt(lv["id_locked_inertia_error_tf"]["max"]), fmt(lv["nominal_locked_inertia_error_tf"]["median"]),
+                         fmt(lv["replan_wall_s"]), command(S, "replan_" + c)])
+    return table(text["tables"]["replan"], rows)
+
+
 def _crossval_rows(S: dict) -> list[str]:
     text, c = data("report.toml"), S["results"].get("crossval")
     if not c:
@@ -139,6 +154,7 @@ def full_section(S: dict | None) -> str:
         plan_figures=images(S, "case1_pso_history.png", "case2_pso_history.png", "case1_gn_history.png",
                             "case2_gn_history.png"),
         crossval_table="\n".join(_crossval_rows(S)), crossval_figure=images(S, "crossval.png"),
+        replan_table="\n".join(_replan_rows(S)),
         steps_table="\n".join(_steps_table(S)),
     )
 

@@ -11,7 +11,17 @@ import dataclasses
 from pathlib import Path
 from typing import Callable
 
-from mjdetumble.reproduce.config import COAST, MODES, PAPER_INERTIA_ERRORS, PSO_CASE2_MAX_ITER, SEED, TRIALS, ReproduceError
+from mjdetumble.reproduce.config import (
+    COAST,
+    MODES,
+    PAPER_INERTIA_ERRORS,
+    PSO_CASE2_MAX_ITER,
+    REPLAN_ERRORS,
+    REPLAN_TRIALS,
+    SEED,
+    TRIALS,
+    ReproduceError,
+)
 from mjdetumble.reproduce.initial import initial_states
 from mjdetumble.util.digest import relative_name
 
@@ -127,6 +137,12 @@ def _study_steps(mode: str) -> list[Step]:
                                  ("error", list(PAPER_INERTIA_ERRORS)), ("trials", TRIALS[mode]), ("seed", SEED),
                                  ("coast", coast), *((("no_bound", True),) if quick else ()), ("out", "{out}"),
                                  ("quiet", True))))
+    levels = ", ".join(f"{100 * e:g}%" for e in REPLAN_ERRORS[mode])
+    out.append(Step("replan_case1", f"closed loop of Case 1 (identify + re-plan at 20 s): {REPLAN_TRIALS[mode]} trials at "
+                    f"each of {levels} inertia error", "robustness.json", job="robustness", deps=("plan_case1_gn",),
+                    options=(("case", "1"), ("plan", "{plan_case1_gn}/plan.json"), ("error", list(REPLAN_ERRORS[mode])),
+                             ("trials", REPLAN_TRIALS[mode]), ("seed", SEED), ("coast", coast), ("replan", True),
+                             ("out", "{out}"), ("quiet", True))))
     for c in (1,) if quick else (1, 2):
         extra = (("maneuver", "planned"), ("routes", "A_momentum,B_pair")) if quick else ()
         out.append(Step(f"fuel_case{c}", f"fuel of stopping Case {c}'s spin, before vs after the maneuver", "fuel.json",
@@ -142,7 +158,7 @@ def steps(mode: str) -> list[Step]:
     Args:
         mode: ``"full"`` (the paper's settings) or ``"quick"`` (Gauss-Newton plans only, Case 2 from
             the uniform restart pool directly, 5 s coast, 2 robustness trials per level of Case 1
-            without the first-order bound, the fuel of Case 1 from the planned final state for two
+            without the first-order bound, 2 closed-loop trials of Case 1 at 3 %, the fuel of Case 1 from the planned final state for two
             routes, a 5 s cross-validation run without the open-loop part).
 
     Returns:

@@ -86,6 +86,22 @@ def _robustness_summary(doc: dict) -> dict:
     return out
 
 
+def _replan_summary(doc: dict) -> dict:
+    """The closed loop's numbers per level: final transverse fraction (MuJoCo), the open loop's first-order
+    prediction on the same plants, the identification's locked-inertia error at tf, re-plans and their wall time."""
+    out = {"trials": doc["trials"], "seed": doc["seed"], "t_end_s": doc["t_end_s"], "replan_at_s": doc["replan"]["replan_at"],
+           "levels": {}, "wall_s": doc["wall_s"]}
+    for e in doc["errors"]:
+        s = doc["summary"][f"{e:g}"]
+        lv = {"ok": s["ok"], "failed": s["failed"]}
+        for k in ("transverse_fraction", "open_loop_predicted_transverse_fraction_tf", "id_locked_inertia_error_tf",
+                  "nominal_locked_inertia_error_tf", "replans"):
+            lv[k] = {q: s[k][q] for q in ("n", "median", "p95", "max")}
+        lv["replan_wall_s"] = s["replan_wall_s"]["max"]
+        out["levels"][f"{e:g}"] = lv
+    return out
+
+
 def _fuel_summary(doc: dict, case_name: str) -> dict:
     c = doc["cases"][case_name]
     routes = c["routes"]
@@ -115,6 +131,8 @@ def _section(res: dict, step: Step, work: Path) -> None:
         res.setdefault("plan", {})[name[5:]] = _plan_summary(load(f), goal)
     elif name.startswith("track_"):
         res.setdefault("track", {})[name[6:]] = _track_summary(work / name, name[6:])
+    elif name.startswith("replan_"):
+        res.setdefault("replan", {})[name[7:]] = _replan_summary(load(f))
     elif name.startswith("robustness_"):
         res.setdefault("robustness", {})[name[11:]] = _robustness_summary(load(f))
     elif name.startswith("fuel_"):
@@ -136,7 +154,7 @@ def summarize(mode: str, step_list: list[Step], records: dict[str, StepRecord], 
             one taken when the run started).
 
     Returns:
-        The summary: ``results`` (by section: initial, plan, track, robustness, fuel, crossval; compared by
+        The summary: ``results`` (by section: initial, plan, track, robustness, replan, fuel, crossval; compared by
         :func:`compare`), ``steps`` (status, command, wall time), ``paper`` (the printed values) and the
         run's metadata.
     """
