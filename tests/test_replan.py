@@ -121,6 +121,44 @@ def test_replan_from_the_warm_start_on_another_model(model, case1, nominal):
     assert rp.wall_s < 30
 
 
+@pytest.fixture(scope="module")
+def switch_at_20(model, nominal):
+    """A 3 % plant's state at 20 s of Case 1's plan, and the blended continuation there with its warm start."""
+    from mjdetumble.analytic.initial import state_from
+    from mjdetumble.planning.problem import planned_motion
+
+    problem, p = nominal
+    other = tracking.plant_model_for(model, inertia_error=0.03, seed=5)
+    mo = planned_motion(problem, p.x, dt=0.5)
+    k = int(np.argmin(np.abs(mo.t - 20.0)))
+    nu = np.concatenate([np.zeros(3), mo.omega_base[k], mo.theta_dot[k]])
+    st = state_from(other, mo.theta[k], nu, base_pos=np.zeros(3), base_quat=mo.quat[k])
+    th, thd, thdd = (v[0] for v in problem.family.evaluate(p.x, np.array([mo.t[k]])))
+    fam = continuation(problem.family, mo.t[k], theta=th, theta_dot=thd, theta_ddot=thdd, x=p.x, blend=2.0)
+    return other, st, fam, warm_start(problem.family, p.x, mo.t[k], fam)
+
+
+def test_a_replan_is_checked_against_the_cases_torque_limit(case1, switch_at_20):
+    """Within the 250 N m default the check passes untouched and records the predicted peak (check grid)."""
+    from mjdetumble.planning.torque import torque_profile
+
+    other, st, fam, warm = switch_at_20
+    rp = replan(other, case1, st, fam, warm=warm)
+    assert rp.accepted and rp.attempts == "warm" and rp.cost < 1e-10
+    assert rp.peak_torque_nm == pytest.approx(torque_profile(rp.problem, rp.x).peak) and rp.peak_torque_nm < 250
+
+
+@pytest.mark.slow
+def test_a_replan_over_the_limit_is_refused(case1, switch_at_20):
+    """No start reaches a plan within the limit (4.8 N m; the re-plan needs 5.4): the running plan goes on (30-60 s)."""
+    import dataclasses
+
+    other, st, fam, warm = switch_at_20
+    rp = replan(other, dataclasses.replace(case1, limits={"joint_torque_nm": 4.8}), st, fam, warm=warm)
+    assert not rp.accepted and rp.attempts.endswith("/over-limit") and np.isnan(rp.peak_torque_nm)
+    np.testing.assert_array_equal(rp.x, warm)
+
+
 def test_options_are_checked():
     with pytest.raises(RP.ReplanError, match="increase strictly"):
         RP.ReplanOptions(replan_at=(30.0, 20.0)).check(duration=60.0)

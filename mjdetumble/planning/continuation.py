@@ -24,7 +24,8 @@ import numpy as np
 from mjdetumble.analytic.initial import InitialState
 from mjdetumble.model.cases import Case
 from mjdetumble.model.params import Model
-from mjdetumble.planning.optimizers import OptResult, minimize
+from mjdetumble.planning.limits import enforce
+from mjdetumble.planning.optimizers import OptResult, Status, minimize
 from mjdetumble.planning.problem import PlanProblem, case_options
 from mjdetumble.planning.trajectory import JointTrajectories
 
@@ -154,9 +155,13 @@ class Replan:
             perturbed warm start), "warm+pools" or "pools"; with "/refused" when the result was refused.
         max_rate_rest: the largest remaining-joint rate along the result, rad/s.
         warm_rate_rest: the same along the warm start (nan without one).
-        accepted: False when ``rate_growth`` refused the result (its remaining joints faster than
-            ``rate_growth`` times the warm start's): ``x`` is then the warm start itself.
+        accepted: False when the result was refused: no attempt found a plan within the problem's
+            joint-torque limit (``attempts`` ends in "/over-limit"), or ``rate_growth`` refused it (its
+            remaining joints faster than ``rate_growth`` times the warm start's, "/refused"); ``x`` is
+            then the warm start itself (the running plan goes on).
         wall_s: wall time of the whole re-plan, s.
+        peak_torque_nm: the largest predicted joint torque of the accepted plan on the check grid
+            (``planning.torque.CHECK_DT``), N m (nan when refused or without a limit check).
     """
 
     x: np.ndarray
@@ -171,6 +176,7 @@ class Replan:
     warm_rate_rest: float
     accepted: bool
     wall_s: float
+    peak_torque_nm: float = float("nan")
 
 
 def replan(
@@ -179,8 +185,13 @@ def replan(
 ) -> Replan:
     """Plan the rest of a maneuver with Gauss-Newton: from the warm start, then (if it stalls) from the start pools.
 
-    No plan file is made (``finish_plan`` would add a fresh rollout and a torque check: 1.3 s on
-    Case 1); the optimizer's own J is reported.
+    Every attempt that reaches the goal is held to the problem's joint-torque limit (the case's
+    ``[limits]``) as the planner holds its plans (``planning.limits.enforce``: the torques on the
+    0.05 s check grid, hinge refinement when over); an attempt still over the limit counts as
+    failed, and the next start is tried. When none is within the limit the re-plan is refused and
+    the running plan goes on: a plan over the plant's limit saturates its motors and can diverge
+    (Case 2, 3 %, trial 18: 385 N m planned at 43 s, the plant left its regular region at 45 s).
+    No plan file is made (``finish_plan`` would add a fresh rollout); the optimizer's own J is reported.
 
     Args:
         model: the model to plan on (the identified one).
@@ -208,27 +219,41 @@ def replan(
         rng = np.random.default_rng(seed)
         width = problem.upper - problem.lower
         starts = [("warm", warm)] + [(f"warm~{s:g}", warm + s * width * rng.uniform(-0.5, 0.5, warm.size)) for s in WARM_SPREADS]
+    peak = [float("nan")]
+
+    def attempt(**kw) -> OptResult:
+        r = minimize(op, method="gn", options=opts, **kw)
+        if r.success and problem.torque_limit is not None:
+            r, prof = enforce(problem, r, seed=seed, options=opts)  # status INFEASIBLE when still over the limit
+            if r.success:
+                peak[0] = prof.peak
+        return r
+
     for name, x0 in starts:
-        r = minimize(op, method="gn", options=opts, init=np.clip(x0, problem.lower, problem.upper))
-        if res is None or r.cost < res.cost:
+        r = attempt(init=np.clip(x0, problem.lower, problem.upper))
+        if res is None or (r.success, -r.cost) > (res.success, -res.cost):
             res, how = r, name
         if r.success:
             break
     if res is None or not res.success:
-        pooled: OptResult = minimize(op, method="gn", options=opts)
+        pooled = attempt()
         how = "warm+pools" if res is not None else "pools"
-        if res is None or pooled.cost < res.cost:
+        if res is None or (pooled.success, -pooled.cost) > (res.success, -res.cost):
             res = pooled
     x = np.asarray(res.x, float).copy()
     cost, status, message = float(res.cost), res.status.value, res.message
     rates = problem.run(np.stack([x] + ([warm] if warm is not None else [])))
     rate, warm_rate = float(rates.max_rate_rest[0]), float(rates.max_rate_rest[1]) if warm is not None else float("nan")
     warm_cost = float(problem.cost(warm[None])[0]) if warm is not None else float("nan")
-    accepted = warm is None or rate_growth is None or rate <= rate_growth * warm_rate
+    accepted = True
+    if warm is not None and res.status is Status.INFEASIBLE:  # no attempt within the torque limit
+        accepted, how = False, how + "/over-limit"
+    elif warm is not None and rate_growth is not None and rate > rate_growth * warm_rate:
+        accepted, how = False, how + "/refused"
     if not accepted:
-        x, cost, how = warm.copy(), warm_cost, how + "/refused"
+        x, cost, peak[0] = warm.copy(), warm_cost, float("nan")
     return Replan(x, cost, status, message, problem.rollouts, problem, warm_cost, how, rate, warm_rate, accepted,
-                  time.perf_counter() - t0)
+                  time.perf_counter() - t0, peak[0])
 
 
 __all__ = ["REPLAN_GOAL", "Replan", "continuation", "replan", "warm_start"]
