@@ -195,7 +195,7 @@ def test_reference_episode_matches_mujoco():
         if term[0] or trunc[0]:
             break
     assert trunc[0] and info["is_success"][0] and info["transverse_fraction"][0] < 1e-4
-    assert total == pytest.approx(0.941, abs=2e-3)  # the MuJoCo env's +0.941 (docs/env.md)
+    assert total == pytest.approx(0.9473, abs=2e-3)  # the MuJoCo env's +0.94727 (scripts/env_demo.py, docs/env.md)
     assert drift < 1e-6 and closure < 1e-6
 
 
