@@ -95,8 +95,9 @@ def _replan_summary(doc: dict) -> dict:
         s = doc["summary"][f"{e:g}"]
         lv = {"ok": s["ok"], "failed": s["failed"]}
         for k in ("transverse_fraction", "open_loop_predicted_transverse_fraction_tf", "id_locked_inertia_error_tf",
-                  "nominal_locked_inertia_error_tf", "replans"):
+                  "nominal_locked_inertia_error_tf"):
             lv[k] = {q: s[k][q] for q in ("n", "median", "p95", "max")}
+        lv["replans"] = list(s["replans"])  # the distinct re-plan counts of the level's trials
         lv["replan_wall_s"] = s["replan_wall_s"]["max"]
         out["levels"][f"{e:g}"] = lv
     return out
