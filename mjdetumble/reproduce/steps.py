@@ -158,7 +158,8 @@ def steps(mode: str) -> list[Step]:
     Args:
         mode: ``"full"`` (the paper's settings) or ``"quick"`` (Gauss-Newton plans only, Case 2 from
             the uniform restart pool directly, 5 s coast, 2 robustness trials per level of Case 1
-            without the first-order bound, 2 closed-loop trials of Case 1 at 3 %, the fuel of Case 1 from the planned final state for two
+            without the first-order bound, 2 closed-loop trials of Case 1 at 3 %, the fuel of Case 1 from
+            the planned final state for two
             routes, a 5 s cross-validation run without the open-loop part).
 
     Returns:

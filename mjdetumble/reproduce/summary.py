@@ -87,8 +87,11 @@ def _robustness_summary(doc: dict) -> dict:
 
 
 def _replan_summary(doc: dict) -> dict:
-    """The closed loop's numbers per level: final transverse fraction (MuJoCo), the open loop's first-order
-    prediction on the same plants, the identification's locked-inertia error at tf, re-plans and their wall time."""
+    """The closed loop's numbers per level.
+
+    Final transverse fraction (MuJoCo), the open loop's first-order prediction on the same plants, the
+    identification's locked-inertia error at tf, the re-plan counts and their wall time.
+    """
     out = {"trials": doc["trials"], "seed": doc["seed"], "t_end_s": doc["t_end_s"], "replan_at_s": doc["replan"]["replan_at"],
            "levels": {}, "wall_s": doc["wall_s"]}
     for e in doc["errors"]:

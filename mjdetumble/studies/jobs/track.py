@@ -196,7 +196,8 @@ def _announce(o: dict, job: _Job) -> None:
           f"{o['coast']:g} s coast) with {job.plan_path}", flush=True)
     sp = tracking.start_phase(job.setup.options, timestep=job.setup.plant.timestep)
     start = f" ({1 / sp['start_control_dt_s']:g} Hz for the first {sp['start_control_s']:g} s)" if sp["start_control_s"] else ""
-    print(f"  {o['mode']}, control {1 / o['control_dt']:g} Hz{start} ({o['hold']} hold), lock {1 / o['lock_control_dt']:g} Hz{extra}",
+    lock = f"lock {1 / o['lock_control_dt']:g} Hz"
+    print(f"  {o['mode']}, control {1 / o['control_dt']:g} Hz{start} ({o['hold']} hold), {lock}{extra}",
           flush=True)
 
 

@@ -228,7 +228,8 @@ class _Loop:
             "wall_s": time.perf_counter() - w0, "planned_cost": rp.cost, "planned_transverse_fraction_tf": float(
                 np.sqrt(max(rp.cost, 0.0))), "status": rp.status, "attempts": rp.attempts, "warm_cost": rp.warm_cost,
             "rollouts": rp.rollouts, "accepted": rp.accepted, "max_rate_rest": rp.max_rate_rest,
-            "warm_rate_rest": rp.warm_rate_rest, "planned_peak_torque_nm": rp.peak_torque_nm, "torque_step_nm": float(np.abs(u_new - u_old).max()),
+            "warm_rate_rest": rp.warm_rate_rest, "planned_peak_torque_nm": rp.peak_torque_nm,
+            "torque_step_nm": float(np.abs(u_new - u_old).max()),
             "start_error_rad": start_error, "state_wall_s": state_wall,
         })
         if self.progress:

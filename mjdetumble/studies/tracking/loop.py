@@ -104,7 +104,8 @@ def schedule(reference: Reference, options: TrackOptions, *, timestep: float, fr
     theta_d, theta_d_dot, theta_d_ddot = reference.on_steps(events, ts, n_man)
     return Schedule(
         timestep=ts, n_maneuver=n_man, n_end=n_end, k_control=k_ctrl, k_lock=k_lock, steps=events, t=events * ts,
-        hold_steps=hold_steps, control=np.isin(events, ctrl), sample=np.isin(events, samp), grid=np.isin(events, grid), frame=np.isin(events, frame),
+        hold_steps=hold_steps, control=np.isin(events, ctrl), sample=np.isin(events, samp), grid=np.isin(events, grid),
+        frame=np.isin(events, frame),
         theta_d=theta_d, theta_d_dot=theta_d_dot, theta_d_ddot=theta_d_ddot,
     )
 
