@@ -103,8 +103,9 @@ def test_measured_state_closes_the_loop(model, case1, state1):
     assert np.abs(G @ st.theta_dot).max() < 1e-12
 
 
-def test_replan_from_the_warm_start_on_another_model(model, case1, nominal):
-    """A re-plan at 20 s on a 3 % plant's model: the warm start (the running plan) converges without the pools."""
+@pytest.fixture(scope="module")
+def state_at_20(model, nominal):
+    """A 3 % plant's model, its state at 20 s of Case 1's plan (the planned motion), that time and the reference there."""
     from mjdetumble.analytic.initial import state_from
     from mjdetumble.planning.problem import planned_motion
 
@@ -115,27 +116,26 @@ def test_replan_from_the_warm_start_on_another_model(model, case1, nominal):
     nu = np.concatenate([np.zeros(3), mo.omega_base[k], mo.theta_dot[k]])
     st = state_from(other, mo.theta[k], nu, base_pos=np.zeros(3), base_quat=mo.quat[k])
     th, thd, thdd = (v[0] for v in problem.family.evaluate(p.x, np.array([mo.t[k]])))
-    fam = continuation(problem.family, mo.t[k], theta=th, theta_dot=thd, theta_ddot=thdd)
-    rp = replan(other, case1, st, fam, warm=warm_start(problem.family, p.x, mo.t[k], fam))
+    return other, st, mo.t[k], dict(theta=th, theta_dot=thd, theta_ddot=thdd)
+
+
+def test_replan_from_the_warm_start_on_another_model(case1, nominal, state_at_20):
+    """A re-plan at 20 s on a 3 % plant's model: the warm start (the running plan) converges without the pools."""
+    problem, p = nominal
+    other, st, ts, ref = state_at_20
+    fam = continuation(problem.family, ts, **ref)
+    rp = replan(other, case1, st, fam, warm=warm_start(problem.family, p.x, ts, fam))
     assert rp.attempts == "warm" and rp.cost < 1e-10 < rp.warm_cost
     assert rp.wall_s < 30
 
 
 @pytest.fixture(scope="module")
-def switch_at_20(model, nominal):
-    """A 3 % plant's state at 20 s of Case 1's plan, and the blended continuation there with its warm start."""
-    from mjdetumble.analytic.initial import state_from
-    from mjdetumble.planning.problem import planned_motion
-
+def switch_at_20(nominal, state_at_20):
+    """``state_at_20`` with the blended continuation there and its warm start."""
     problem, p = nominal
-    other = tracking.plant_model_for(model, inertia_error=0.03, seed=5)
-    mo = planned_motion(problem, p.x, dt=0.5)
-    k = int(np.argmin(np.abs(mo.t - 20.0)))
-    nu = np.concatenate([np.zeros(3), mo.omega_base[k], mo.theta_dot[k]])
-    st = state_from(other, mo.theta[k], nu, base_pos=np.zeros(3), base_quat=mo.quat[k])
-    th, thd, thdd = (v[0] for v in problem.family.evaluate(p.x, np.array([mo.t[k]])))
-    fam = continuation(problem.family, mo.t[k], theta=th, theta_dot=thd, theta_ddot=thdd, x=p.x, blend=2.0)
-    return other, st, fam, warm_start(problem.family, p.x, mo.t[k], fam)
+    other, st, ts, ref = state_at_20
+    fam = continuation(problem.family, ts, **ref, x=p.x, blend=2.0)
+    return other, st, fam, warm_start(problem.family, p.x, ts, fam)
 
 
 def test_a_replan_is_checked_against_the_cases_torque_limit(case1, switch_at_20):
