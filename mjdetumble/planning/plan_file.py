@@ -5,7 +5,8 @@ on every read and write; ``load_plan`` refuses a plan made for another case or m
 trajectory family than the run's, and re-evaluates its recorded cost (``check_recorded_cost``). A plan file
 also records its family (``family``: ``JointTrajectories.spec()``, and ``family_digest``) and its
 predicted torques on the check grid (``peak_torque_nm`` with joint and time, ``start_torque_nm``,
-the limit it was planned for). ``shipped_plan_path`` names the plans shipped in the package.
+the limit it was planned for). ``shipped_plan_path`` names the plans shipped in the package, ``plan_path_for``
+the plan a run uses.
 """
 
 from __future__ import annotations
@@ -384,3 +385,19 @@ def _plan_from_json(d: dict) -> Plan:
 def shipped_plan_path(case_name: str) -> Path:
     """Path of the plan shipped in the package for a packaged case (``mjdetumble/planning/plans/<case>.json``)."""
     return Path(__file__).parent / "plans" / f"{case_name}.json"
+
+
+def plan_path_for(case_name: str, plan: str | Path | None = None, case_file: str | Path | None = None) -> Path:
+    """The plan file a run of a case uses: ``plan``, or the one shipped for the case (the scripts' ``--plan`` rule).
+
+    Raises:
+        PlanError: a case file without a plan, a given plan that does not exist, or no plan shipped for the case.
+    """
+    if case_file and not plan:
+        raise PlanError(f"a case file needs its plan: pass --plan (make one: scripts/plan.py --case-file {case_file})")
+    path = Path(plan) if plan else shipped_plan_path(case_name)
+    if plan and not path.is_file():
+        raise PlanError(f"plan file {path} does not exist")
+    if not path.is_file():
+        raise PlanError(f"no plan shipped for case {case_name!r} ({path}); plan it with scripts/plan.py and pass --plan")
+    return path

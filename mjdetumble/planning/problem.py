@@ -39,6 +39,7 @@ from mjdetumble.planning.plan_file import (
     check_family,
     finish_plan,
     load_plan,
+    plan_path_for,
     save_plan,
     shipped_plan_path,
 )
@@ -64,6 +65,7 @@ __all__ = [
     "planned_motion",
     "save_plan",
     "seed_study",
+    "plan_path_for",
     "shipped_plan_path",
     "start_pool",
 ]

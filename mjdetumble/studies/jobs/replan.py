@@ -20,7 +20,7 @@ import numpy as np
 from mjdetumble.control.sensors import sensor_noise as noise_model
 from mjdetumble.model.cases import CaseError, load_case
 from mjdetumble.model.params import load_model
-from mjdetumble.planning.problem import PlanError, load_plan, shipped_plan_path
+from mjdetumble.planning.problem import PlanError, load_plan, plan_path_for
 from mjdetumble.studies import replan as RP
 from mjdetumble.studies import tracking
 from mjdetumble.studies.replan.figures import open_vs_closed
@@ -56,11 +56,7 @@ def add_replan_arguments(parser, *, sweep: bool = True) -> None:
 def _case_and_plan(case, case_file, plan):
     """(case, model, plan, plan path), the plan checked against the case and model (its own family)."""
     the_case = load_case(Path(case_file) if case_file else case)
-    if case_file and not plan:
-        raise PlanError(f"a case file needs its plan: pass --plan (make one: scripts/plan.py --case-file {case_file})")
-    path = Path(plan) if plan else shipped_plan_path(the_case.name)
-    if not path.is_file():
-        raise PlanError(f"no plan file {path}; plan it with scripts/plan.py and pass --plan")
+    path = plan_path_for(the_case.name, plan, case_file)
     model = load_model()
     # the plan runs in the family it was made in (replan.plan_family), so the case's family is not imposed
     the_plan = load_plan(path, case=the_case, model=model, family=None)

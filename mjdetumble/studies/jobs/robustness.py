@@ -19,7 +19,7 @@ import numpy as np
 
 from mjdetumble.model.cases import Case, CaseError, load_case
 from mjdetumble.model.params import Model, load_model
-from mjdetumble.planning.problem import Plan, PlanError, load_plan, shipped_plan_path
+from mjdetumble.planning.problem import Plan, PlanError, load_plan, plan_path_for
 from mjdetumble.studies import robustness as R
 from mjdetumble.studies import tracking
 from mjdetumble.studies.jobs.run_checks import check_dir, check_file, check_replaceable, check_value, inside, staged
@@ -166,11 +166,7 @@ def _prepare(case, case_file, plan, error, trials, seed, workers, scheduler, coa
     if workers is not None:
         check_value("--workers", workers, flags.positive_int)
     the_case = load_case(Path(case_file) if case_file else case)
-    if case_file and not plan:
-        raise PlanError(f"a case file needs its plan: pass --plan (make one: scripts/plan.py --case-file {case_file})")
-    plan_path = Path(plan) if plan else shipped_plan_path(the_case.name)
-    if not plan_path.exists():
-        raise PlanError(f"no plan shipped for case {the_case.name!r} ({plan_path}); plan it with scripts/plan.py and pass --plan")
+    plan_path = plan_path_for(the_case.name, plan, case_file)
     model = load_model()
     the_plan = load_plan(plan_path, case=the_case, model=model)
     options = tracking.TrackOptions(coast=coast, stop_time=until)

@@ -18,7 +18,7 @@ import numpy as np
 
 from mjdetumble.model.cases import Case, CaseError, load_case
 from mjdetumble.model.params import load_model
-from mjdetumble.planning.problem import Plan, PlanError, load_plan, shipped_plan_path
+from mjdetumble.planning.problem import Plan, PlanError, load_plan, plan_path_for
 from mjdetumble.sim.plant import PlantWarning
 from mjdetumble.studies import tracking
 from mjdetumble.studies.jobs.run_checks import (
@@ -84,18 +84,6 @@ def size_flag(text: str) -> str:
     return text
 
 
-def _plan_path(case: Case, plan: Path | None, case_file: Path | None) -> Path:
-    """The plan file to track: ``plan``, or the one shipped for the case."""
-    if case_file and not plan:
-        raise PlanError(f"a case file needs its plan: pass --plan (make one: scripts/plan.py --case-file {case_file})")
-    plan_path = plan or shipped_plan_path(case.name)
-    if plan and not plan_path.is_file():
-        raise PlanError(f"plan file {plan_path} does not exist")
-    if not plan_path.is_file():
-        raise PlanError(f"no plan shipped for case {case.name!r} ({plan_path}); plan it with scripts/plan.py and pass --plan")
-    return plan_path
-
-
 def _check_values(o: dict) -> None:
     """The numbers ``TrackOptions.validate`` does not see (direct calls too).
 
@@ -146,7 +134,7 @@ def _job(o: dict, case: Case) -> _Job:
     Raises:
         CaseError, PlanError, TrackingError, ValueError: options that cannot run.
     """
-    plan_path = _plan_path(case, o["plan"], o["case_file"])
+    plan_path = plan_path_for(case.name, o["plan"], o["case_file"])
     model = load_model()
     plan = load_plan(plan_path, case=case, model=model)
     size = _size(o["size"])
