@@ -154,6 +154,11 @@ class DualArmDetumbleVectorEnv(VectorEnv):
         return dict(OBSERVATION_LAYOUT)
 
     @property
+    def backend(self) -> str:
+        """The batched kernel that steps the envs: ``"numba"`` (compiled, the default install) or ``"numpy"``."""
+        return batched.backend()
+
+    @property
     def selected_names(self) -> list[str]:
         """Names of the 8 actuated joints, in action order."""
         return [JOINT_NAMES[i] for i in self.case.selected]

@@ -14,7 +14,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 RANK = {"util": 0, "model": 1, "analytic": 2, "planning": 3, "control": 3, "sim": 4, "studies": 5, "reproduce": 6}
 MUJOCO_FREE = ("util", "model", "analytic", "planning", "control")
-OPTIONAL = {"numba"}  # extras a module may need (pyproject's [fast]); without them it is skipped here
+OPTIONAL = {"numba"}  # a dependency the fallback can do without (analytic.batched); without it a module is skipped here
 
 
 def _modules(folder):

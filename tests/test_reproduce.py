@@ -7,7 +7,9 @@ import importlib
 import importlib.util
 import inspect
 import json
+import os
 import time
+import warnings
 from pathlib import Path
 
 import pytest
@@ -182,6 +184,54 @@ def test_compare_flags_what_was_not_reproduced():
     assert any("track.c.err.1" in s for s in bad) and any("missing" in s for s in bad) and any("new" in s for s in bad)
 
 
+def _versions(summary: dict) -> str:
+    return ", ".join(f"{k} {v}" for k, v in summary.get("environment", {}).items())
+
+
+def test_compare_across_versions_uses_the_physical_table():
+    """Issue 24: other library versions compare each number at its row of tolerances.toml, not at roundoff."""
+    a = {"environment": {"mujoco": "4.0.1"},
+         "results": {"track": {"c": {"max_joint_rate_locked_rad_s": 6.98668e-08, "transverse_fraction": 2.1e-6, "kp": 50.0,
+                                     "final_omega_s_deg_s": [4.993835, 7e-6, 7.7e-6]}},
+                     "plan": {"c_gn": {"cost": 3e-12, "iterations": 10, "rollouts": 217, "seed": 0}},
+                     "robustness": {"c": {"levels": {"0.01": {"ok": 2, "transverse_fraction": {"median": 4.0e-3}}}}}}}
+    b = copy.deepcopy(a)
+    b["environment"] = {"mujoco": "4.2.0"}
+    t = b["results"]["track"]["c"]
+    t["max_joint_rate_locked_rad_s"] = 6.98712e-08  # measured with mujoco 4.2.0: a floor, 6.3e-5 relative
+    b["results"]["plan"]["c_gn"].update(cost=7e-10, iterations=12, rollouts=250)  # effort not compared; both below the goal
+    assert not R.same_environment(a, b)
+    assert len(R.compare(a, b, across=False)) == 4  # at roundoff these are all changes
+    assert R.compare(a, b) == []  # the environments differ: the physical table
+    t["transverse_fraction"] *= 1.01  # a floor off by 1 %: more than 0.1 %
+    t["final_omega_s_deg_s"][0] *= 1 + 1e-4  # the spin off by 1e-4: more than 1e-5
+    b["results"]["plan"]["c_gn"]["cost"] = 2e-8  # above the goal
+    b["results"]["plan"]["c_gn"]["seed"] = 1  # integers stay exact
+    b["results"]["robustness"]["c"]["levels"]["0.01"]["ok"] = 1
+    bad = R.compare(a, b)
+    assert sorted(x.split(":")[0] for x in bad) == sorted([
+        "track.c.transverse_fraction", "track.c.final_omega_s_deg_s.0", "plan.c_gn.cost", "plan.c_gn.seed",
+        "robustness.c.levels.0.01.ok"])
+    b["results"]["track"]["c"]["unknown_float"] = 1.0
+    a["results"]["track"]["c"]["unknown_float"] = 1.0
+    assert any("no cross-version tolerance" in x for x in R.compare(a, b))
+
+
+@pytest.mark.parametrize("mode", R.MODES)
+def test_every_committed_number_has_a_cross_version_row(mode):
+    committed = _load(DOCS / f"reproduction_{mode}.json")
+    floats = [".".join(p) for p, v in R.summary.leaves(committed["results"])
+              if isinstance(v, float) and not p[-1].endswith("wall_s")]
+    assert floats and [n for n in floats if R.summary.tolerance_for(n) is None] == []
+
+
+def test_every_cross_version_row_is_used_and_explained():
+    names = [".".join(p) for mode in R.MODES for p, _ in R.summary.leaves(_load(DOCS / f"reproduction_{mode}.json")["results"])]
+    for row in R.summary.cross_version_tolerances():
+        assert len(row.meaning) > 40 and (not row.compare or row.rel >= 0 and row.abs >= 0)
+        assert any(row.matches(n) for n in names), f"no committed number matches {row.match}"
+
+
 def test_report_renders_without_a_full_run():
     text = R.render_report(None, None)
     assert "Not run yet" in text and "scripts/reproduce.py --quick" in text
@@ -228,8 +278,16 @@ def test_quick_run_reproduces_the_committed_report(tmp_path):
     assert R.reproduce(**options) == 0, "\n".join(lines[-60:])
     fresh = _load(tmp_path / "docs" / "reproduction_quick.json")
     assert all(s["status"] == "done" for s in fresh["steps"].values())
+    across = not R.same_environment(committed, fresh)
+    versions = f"committed {_versions(committed)}; fresh {_versions(fresh)}"
+    if os.environ.get("MJDETUMBLE_ENVIRONMENT") == "locked":
+        assert not across, f"make test installed requirements/lock.txt, yet the versions differ ({versions}): regenerate it"
+    if across:  # another install (make test-latest): every number at its physical tolerance (tolerances.toml)
+        warnings.warn(f"reproduction compared across versions at mjdetumble/reproduce/tolerances.toml: {versions}", stacklevel=1)
     bad = R.compare(committed, fresh)
-    assert not bad, "the committed quick report is not reproduced (rerun python scripts/reproduce.py --quick):\n" + "\n".join(bad)
+    how = "physical tolerances (tolerances.toml)" if across else "roundoff (config.TOLERANCES)"
+    assert not bad, (f"the committed quick report is not reproduced at {how}, {versions} "
+                     "(rerun python scripts/reproduce.py --quick):\n" + "\n".join(bad))
     # resumable: a second run redoes nothing and renders the same numbers
     t0 = time.perf_counter()
     assert R.reproduce(**options) == 0 and time.perf_counter() - t0 < 30, "\n".join(lines[-20:])

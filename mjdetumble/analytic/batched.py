@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import warnings
 
 import numpy as np
 
@@ -86,7 +87,15 @@ def set_backend(name: str) -> bool:
     return COMPILED
 
 
-set_backend("numpy" if os.environ.get(_BACKEND_ENV, "numba") == "numpy" else "numba")
+def backend() -> str:
+    """The backend ``advance`` uses now: ``"numba"`` (the compiled kernel) or ``"numpy"``."""
+    return "numba" if COMPILED else "numpy"
+
+
+if not set_backend("numpy" if os.environ.get(_BACKEND_ENV, "numba") == "numpy" else "numba") and _BACKEND_ENV not in os.environ:
+    # numba is a regular dependency (pyproject): a missing or broken install is worth a word, not an error
+    warnings.warn("numba could not be imported: the batched env runs the numpy fallback (about 6x slower); "
+                  f"set {_BACKEND_ENV}=numpy to choose it and silence this", RuntimeWarning, stacklevel=2)
 
 
 @dataclasses.dataclass

@@ -22,6 +22,7 @@ initial-state call), ``cache``, ``runner``, ``summary``, ``text`` (formatting, t
 ``paper_rows`` (the main table), ``report``, ``pipeline`` (:func:`reproduce`).
 """
 
+from mjdetumble.reproduce import summary
 from mjdetumble.reproduce.cache import code_digest, source_closure, step_key, step_sources
 from mjdetumble.reproduce.config import (
     FIGURE_DIR,
@@ -36,10 +37,11 @@ from mjdetumble.reproduce.pipeline import copy_figures, reproduce
 from mjdetumble.reproduce.report import quick_section, render_report
 from mjdetumble.reproduce.runner import StepRecord, run_steps
 from mjdetumble.reproduce.steps import CALLS, JOB_PACKAGE, Step, steps
-from mjdetumble.reproduce.summary import compare, paper, summarize
+from mjdetumble.reproduce.summary import compare, paper, same_environment, summarize
 
 __all__ = [
     "CALLS", "FIGURE_DIR", "FORMAT", "JOB_PACKAGE", "MODES", "PAPER_INERTIA_ERRORS", "TOLERANCES", "ReproduceError",
     "Step", "StepRecord", "code_digest", "compare", "copy_figures", "initial_states", "paper", "quick_section",
-    "render_report", "reproduce", "run_steps", "source_closure", "step_key", "step_sources", "steps", "summarize",
+    "render_report", "reproduce", "run_steps", "same_environment", "source_closure", "step_key", "step_sources", "steps",
+    "summarize", "summary",
 ]

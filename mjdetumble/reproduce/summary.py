@@ -3,11 +3,15 @@
 The summary (``<docs>/reproduction_<mode>.json``) is extracted from the steps' result files only.
 The paper's printed numbers come from the packaged case files' ``[reference]``, ``[pso]`` and
 ``[tracker]`` tables (never from outside the repository). :func:`compare` checks a fresh summary
-against a committed one within :data:`~mjdetumble.reproduce.config.TOLERANCES`.
+against a committed one within :data:`~mjdetumble.reproduce.config.TOLERANCES` (same library versions) or
+the physical tolerances of ``tolerances.toml`` (other versions).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import fnmatch
+import functools
 import json
 import math
 import os
@@ -21,6 +25,7 @@ from mjdetumble.reproduce.cache import code_digest, versions
 from mjdetumble.reproduce.config import FORMAT, PAPER_INERTIA_ERRORS, SECTION_CLASS, TOLERANCES
 from mjdetumble.reproduce.runner import StepRecord
 from mjdetumble.reproduce.steps import Step
+from mjdetumble.reproduce.text import data
 
 TRACK_KEYS = ("tracking_error_deg_s", "tracking_error_time_s", "tracking_error_after_2s_deg_s", "joint_tracking_error_rad",
               "final_omega_s_deg_s", "planned_omega_s_deg_s", "transverse_fraction", "transverse_fraction_tf",
@@ -189,28 +194,79 @@ def leaves(obj, prefix=()):
         yield prefix, obj
 
 
-def _mismatch(name: str, section: str, v, w) -> str | None:
+@dataclasses.dataclass(frozen=True)
+class Tolerance:
+    """One row of ``tolerances.toml``: the numbers its patterns match, how they are compared, and why."""
+
+    match: tuple[str, ...]
+    meaning: str
+    rel: float = 0.0
+    abs: float = 0.0
+    compare: bool = True
+
+    def matches(self, name: str) -> bool:
+        """Whether the dotted path ``name`` is one of this row's numbers."""
+        return any(fnmatch.fnmatchcase(name, p) for p in self.match)
+
+
+@functools.cache
+def cross_version_tolerances() -> tuple[Tolerance, ...]:
+    """The rows of ``tolerances.toml`` (first match wins): how numbers compare under other library versions."""
+    return tuple(Tolerance(match=tuple(r["match"]), meaning=r["meaning"], rel=float(r.get("rel", 0.0)),
+                           abs=float(r.get("abs", 0.0)), compare=bool(r.get("compare", True)))
+                 for r in data("tolerances.toml")["row"])
+
+
+def tolerance_for(name: str) -> Tolerance | None:
+    """The cross-version row of the dotted path ``name`` (None: no row matches)."""
+    return next((t for t in cross_version_tolerances() if t.matches(name)), None)
+
+
+def same_environment(committed: dict, fresh: dict) -> bool:
+    """Whether two summaries were made with the same library versions (their ``environment`` blocks)."""
+    return committed.get("environment") == fresh.get("environment")
+
+
+def _is_float(v) -> bool:
+    return isinstance(v, float)
+
+
+def _mismatch(name: str, section: str, v, w, *, across: bool) -> str | None:
     """Why the fresh value ``w`` does not reproduce the committed ``v`` (None: it does)."""
-    if isinstance(v, float) and isinstance(w, (int, float)) and not isinstance(w, bool):
-        rel, ab = TOLERANCES[SECTION_CLASS.get(section, "simulation")]
+    row = tolerance_for(name) if across else None
+    if row is not None and not row.compare:
+        return None
+    if _is_float(v) and isinstance(w, (int, float)) and not isinstance(w, bool):
+        if across:
+            if row is None:
+                return f"{name}: no cross-version tolerance (add a row to mjdetumble/reproduce/tolerances.toml)"
+            rel, ab = row.rel, row.abs
+        else:
+            rel, ab = TOLERANCES[SECTION_CLASS.get(section, "simulation")]
         if not (math.isclose(v, w, rel_tol=rel, abs_tol=ab) or (math.isnan(v) and math.isnan(w))):
             return f"{name}: committed {v!r}, fresh {w!r} (tolerance rel {rel:g}, abs {ab:g})"
         return None
     return f"{name}: committed {v!r}, fresh {w!r}" if v != w else None
 
 
-def compare(committed: dict, fresh: dict) -> list[str]:
+def compare(committed: dict, fresh: dict, *, across: bool | None = None) -> list[str]:
     """Every number of ``committed["results"]`` that ``fresh`` does not reproduce within the tolerances.
 
-    Wall times (keys ending in ``wall_s``) are not compared. Strings, booleans and integers must be equal.
+    Two summaries of the same library versions (``environment``) compare at
+    :data:`~mjdetumble.reproduce.config.TOLERANCES` (roundoff only); summaries of other versions compare
+    each float at its row of ``tolerances.toml`` (:func:`tolerance_for`), which states its physical meaning.
+    Wall times (keys ending in ``wall_s``) are not compared. Strings, booleans and integers must be equal
+    (across versions, unless their row says ``compare = false``).
 
     Args:
         committed: a summary (e.g. ``docs/reproduction_quick.json``).
         fresh: a summary of a new run of the same mode.
+        across: compare at the cross-version table (default: when the environments differ).
 
     Returns:
         One line per mismatch (empty: reproduced).
     """
+    across = not same_environment(committed, fresh) if across is None else across
     bad = []
     fresh_leaves = dict(leaves(fresh.get("results", {})))
     committed_leaves = dict(leaves(committed.get("results", {})))
@@ -220,7 +276,7 @@ def compare(committed: dict, fresh: dict) -> list[str]:
         name = ".".join(path)
         if path not in fresh_leaves:
             bad.append(f"{name}: missing from the fresh run")
-        elif (why := _mismatch(name, path[0], v, fresh_leaves[path])) is not None:
+        elif (why := _mismatch(name, path[0], v, fresh_leaves[path], across=across)) is not None:
             bad.append(why)
     for path in fresh_leaves:
         if path not in committed_leaves and not path[-1].endswith("wall_s"):
