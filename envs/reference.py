@@ -14,12 +14,10 @@ from pathlib import Path
 import numpy as np
 
 from mjdetumble.analytic import dynamics as D
-from mjdetumble.analytic.initial import initial_state
 from mjdetumble.analytic.state import joint_index
 from mjdetumble.control.computed_torque import ComputedTorque, SampledHold, computed_torque
 from mjdetumble.model.cases import Case
 from mjdetumble.model.params import Model
-from mjdetumble.planning.family import case_family
 from mjdetumble.planning.problem import Plan, PlanError, PlanProblem, check_family, load_plan, shipped_plan_path
 from mjdetumble.planning.trajectory import is_locked
 
@@ -42,7 +40,7 @@ def plan_for(case: Case, model: Model, plan: str | Path | Plan | None = None) ->
     if isinstance(plan, Plan):
         if plan.case_digest != case.digest or plan.model_digest != model.digest():
             raise PlanError(f"plan for {plan.case!r} does not belong to case {case.name!r} on this model")
-        check_family(plan, case_family(model, case, initial_state(model, case)), where=f"the plan for {plan.case!r}")
+        check_family(plan, PlanProblem.for_plan(model, case, plan).family, where=f"the plan for {plan.case!r}")
         return plan
     path = Path(plan) if plan is not None else shipped_plan_path(case.name)
     if not path.is_file():
@@ -68,7 +66,7 @@ class PlanTracker:
     """
 
     def __init__(self, case: Case, model: Model, plan: Plan, *, hold: str = "predictive"):
-        self.problem = PlanProblem(model, case)
+        self.problem = PlanProblem.for_plan(model, case, plan)
         self.family = self.problem.family
         self.x = np.asarray(plan.x, float)
         self.tf = float(case.duration)

@@ -19,6 +19,7 @@ and frozen; the others continue.
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Protocol
 
 import numpy as np
@@ -101,6 +102,28 @@ def base_rate(
     return w, thd, fr
 
 
+FINE_STEPS = 10  # steps at least over a family's fine window (a brake: the torque transient of its first seconds)
+
+
+def step_times(duration: float, dt: float, fine_window: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rollout's grid: ((n + 1,) step times, (2n + 1,) half-step times, (n,) step lengths), s.
+
+    Without a fine window: round(T / dt) equal steps (at least one). With one (0 < w < T): w is covered by
+    equal steps of at most min(dt, w / FINE_STEPS), and the rest of the maneuver by about ``dt``.
+    """
+    if not fine_window > 0:
+        n = max(1, int(round(duration / dt)))
+        h = duration / n
+        return np.arange(n + 1) * h, np.arange(2 * n + 1) * (h / 2), np.full(n, h)
+    n1 = max(FINE_STEPS, int(math.ceil(fine_window / dt - 1e-9)))
+    n2 = max(1, int(round((duration - fine_window) / dt)))
+    h = np.concatenate([np.full(n1, fine_window / n1), np.full(n2, (duration - fine_window) / n2)])
+    t = np.concatenate([np.arange(n1) * h[0], fine_window + np.arange(n2 + 1) * h[-1]])
+    t_half = np.empty(2 * h.size + 1)
+    t_half[0::2], t_half[1::2] = t, t[:-1] + h / 2
+    return t, t_half, h
+
+
 def rollout(
     model: Model,
     state: InitialState,
@@ -136,14 +159,12 @@ def rollout(
     """
     selected = np.asarray(selected)
     x = np.atleast_2d(np.asarray(x, float))
-    n = max(1, int(round(family.duration / dt)))
-    h = family.duration / n
-    t_half = np.arange(2 * n + 1) * (h / 2)
+    t, t_half, h = step_times(family.duration, dt, getattr(family, "fine_window", 0.0))
     th2, thd2, _ = family.evaluate(x, t_half)  # (B, M, 8)
     tr = _track_closure(model, state, selected, th2, thd2, record=record, tol=tol, max_newton=max_newton, rate_limit=rate_limit)
-    q, q_hist, w_hist, w_f = _integrate_attitude(state, tr, n, h, record=record)
+    q, q_hist, w_hist, w_f = _integrate_attitude(state, tr, h, record=record)
     res = RolloutResult(
-        t=np.arange(n + 1) * h,
+        t=t,
         ok=tr.ok,
         reason=tr.reason.astype(str),
         quat_f=q,
@@ -274,8 +295,8 @@ def _joint_rates(G, selected, rest, thd_sel, tr: _Track, *, record, rate_limit) 
     return X, thd
 
 
-def _integrate_attitude(state, tr: _Track, n: int, h: float, *, record: bool):
-    """RK4 on the base attitude over n steps of h s: (final quat (B, 4), quat and omega histories or None, final omega)."""
+def _integrate_attitude(state, tr: _Track, steps: np.ndarray, *, record: bool):
+    """RK4 on the base attitude over the steps (s): (final quat (B, 4), quat and omega histories or None, final omega)."""
     L0 = state.momentum[3:]  # inertial, constant
 
     def omega(q, k):
@@ -285,7 +306,7 @@ def _integrate_attitude(state, tr: _Track, n: int, h: float, *, record: bool):
     q = np.tile(state.base_quat, (tr.ok.shape[0], 1))
     q_hist = [q] if record else None
     w_hist = [omega(q, 0)] if record else None
-    for i in range(n):
+    for i, h in enumerate(steps.tolist()):
         k = 2 * i
         k1 = quat_derivative(q, omega(q, k))
         y = q + h / 2 * k1

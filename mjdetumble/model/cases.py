@@ -29,7 +29,12 @@ TRACKER_DEFAULTS = {"kp": 50.0, "kd": 5.0}  # the paper's gains (eq. 44)
 # both paper cases stay plannable in the natural-start family (docs/planning.md, "Torque limits").
 JOINT_TORQUE_DEFAULT = 250.0
 _TORQUE_MAX = 1e6  # (N m) largest accepted limit: larger is a unit typo (and 1e6 already means "unlimited" here)
-START_MODES = ("natural", "rest")  # the trajectory family's start acceleration (see TRAJECTORY_SCHEMA)
+AUTO = "auto"  # [trajectory].start: the planner chooses the family (planning.capture)
+# (deg) the widest half-range of an "auto" case that states no max_range_deg [choice]: a space arm's joints
+# travel far more (+-170 deg is common), and the capture suite's range-limited captures need 30-60 deg
+# (docs/planning.md, "Captures")
+AUTO_MAX_RANGE_DEG = 85.0
+START_MODES = ("natural", "rest", "brake", AUTO)  # the trajectory family's start (see TRAJECTORY_SCHEMA)
 TRAJECTORY_DEFAULTS = {"start": "natural", "start_term_s": 12.0}
 
 PSO_SCHEMA = Table("pso", (
@@ -63,17 +68,22 @@ LIMITS_SCHEMA = Table("limits", (
           None, length=14, low=0, high=_TORQUE_MAX, low_open=True),
 ), doc="Actuator limits: the planner, the MuJoCo plant and the tracker all use them.")
 TRAJECTORY_SCHEMA = Table("trajectory", (
-    Field("start", "string", "", "start acceleration of the selected joints: `natural` (their zero-torque "
-          "acceleration at t0, carried by a start term, so u(0) = 0) or `rest` (the paper's theta_ddot(0) = 0)",
+    Field("start", "string", "", "start of the selected joints: `natural` (their zero-torque acceleration at t0, "
+          "carried by a start term, so u(0) = 0), `rest` (the paper's theta_ddot(0) = 0) or `brake` (the natural "
+          "start, with the capture rates braked to zero within `start_term_s`); `auto`: the planner chooses among "
+          "`brake` and `natural` and the range up to `max_range_deg` (planning.capture; the plan records its choice)",
           TRAJECTORY_DEFAULTS["start"]),
-    Field("start_term_s", "number", "s", "length t_b of the start term of the `natural` start (below `duration`)",
-          TRAJECTORY_DEFAULTS["start_term_s"], low=0, high=3600, low_open=True),
+    Field("start_term_s", "number", "s", "length t_b of the start term of the `natural` start, or the brake time of "
+          "`brake` (below `duration`)", TRAJECTORY_DEFAULTS["start_term_s"], low=0, high=3600, low_open=True),
 ), doc="The trajectory family (docs/planning.md); a plan is only valid in the family it was made in.")
 CASE_SCHEMA = Table("case file", (
     Field("description", "string", "", "one line for people", ""),
     Field("duration", "number", "s", "maneuver time tf - t0 (the paper: 60 s; over an hour is a unit typo)",
           low=0, high=3600, low_open=True),
     Field("range_deg", "number", "deg", "half-range of every selected joint about its initial angle",
+          low=0, high=90, low_open=True, high_open=True),
+    Field("max_range_deg", "number", "deg", "the widest half-range a plan may use when `range_deg` does not reach the "
+          f"goal (absent: `range_deg`, or {AUTO_MAX_RANGE_DEG:g} with the `auto` start; at least `range_deg`)", None,
           low=0, high=90, low_open=True, high_open=True),
     Field("selected", "strings", "", "the 8 prescribed joints (H2..H15), independent at t0"),
     Field("selected_angle", "numbers", "rad", "initial angles of the selected joints, in `selected` order",
@@ -120,6 +130,7 @@ class Case:
         digest: hash of the case data (ties plans to cases).
         limits: actuator limits (joint_torque_nm, joint_torque_per_joint_nm); see ``joint_torque_limit``.
         trajectory: the trajectory family's settings (start, start_term_s).
+        max_range_rad: the widest half-range a plan may use, rad (None: ``range_rad`` only).
     """
 
     name: str
@@ -139,6 +150,7 @@ class Case:
     digest: str
     limits: dict = dataclasses.field(default_factory=lambda: {"joint_torque_nm": JOINT_TORQUE_DEFAULT})
     trajectory: dict = dataclasses.field(default_factory=lambda: dict(TRAJECTORY_DEFAULTS))
+    max_range_rad: float | None = None
 
     @property
     def joint_torque_limit(self) -> np.ndarray:
@@ -147,6 +159,20 @@ class Case:
         if per is not None:
             return np.array(per, float)
         return np.full(N_JOINTS, float(self.limits.get("joint_torque_nm", JOINT_TORQUE_DEFAULT)))
+
+    @property
+    def widest_range_rad(self) -> float:
+        """The widest half-range a plan of this case may use, rad.
+
+        ``max_range_deg``, else for an ``auto`` start ``AUTO_MAX_RANGE_DEG``, else ``range_deg`` (never below it).
+        """
+        if self.max_range_rad is not None:
+            top = self.max_range_rad
+        elif self.trajectory.get("start") == AUTO:
+            top = math.radians(AUTO_MAX_RANGE_DEG)
+        else:
+            top = self.range_rad
+        return max(top, self.range_rad)
 
     @property
     def remaining(self) -> np.ndarray:
@@ -208,7 +234,10 @@ def case_from_dict(data: dict, *, name: str, source: str = "<dict>") -> Case:
     tj = data["trajectory"]
     if tj["start"] not in START_MODES:
         raise CaseError(f"{where}: [trajectory].start must be one of {list(START_MODES)}, got {tj['start']!r}")
-    if tj["start"] == "natural" and not tj["start_term_s"] < data["duration"]:
+    if data.get("max_range_deg") is not None and data["max_range_deg"] < data["range_deg"]:
+        raise CaseError(f"{where}: 'max_range_deg' = {data['max_range_deg']!r} must be at least "
+                        f"'range_deg' = {data['range_deg']!r}")
+    if tj["start"] != "rest" and not tj["start_term_s"] < data["duration"]:
         raise CaseError(f"{where}: [trajectory].start_term_s = {tj['start_term_s']!r} must be below 'duration'")
     q = np.array(data["base_attitude"])
     if abs(np.linalg.norm(q) - 1.0) > 1e-9:
@@ -231,6 +260,7 @@ def case_from_dict(data: dict, *, name: str, source: str = "<dict>") -> Case:
         digest="",
         limits=data["limits"],
         trajectory=tj,
+        max_range_rad=None if data.get("max_range_deg") is None else math.radians(data["max_range_deg"]),
     )
     return dataclasses.replace(case, digest=case_digest(case))
 

@@ -26,9 +26,9 @@ from mjdetumble.model.cases import Case
 from mjdetumble.model.params import JOINT_NAMES, Model
 from mjdetumble.model.schema import SchemaError
 from mjdetumble.planning.cost import FAILED_COST, uniaxial_cost
-from mjdetumble.planning.family import case_family, describe, family_digest, same_family
+from mjdetumble.planning.family import describe, family_digest, plan_family, same_family
 from mjdetumble.planning.plan_schema import check_plan_data
-from mjdetumble.planning.torque import CHECK_DT, TorqueProfile, torque_profile
+from mjdetumble.planning.torque import CHECK_DT, TorqueProfile, torque_profile, transient_end
 from mjdetumble.planning.trajectory import FAMILY, JointTrajectories
 from mjdetumble.util.atomic import atomic_write_json
 
@@ -40,7 +40,7 @@ PLAN_FORMAT = "mjdetumble-plan/1"
 COST_RTOL = 1e-6  # recorded vs re-evaluated plan cost J (the shipped plans agree to 1e-9; an edit changes J by far more)
 COST_ATOL = 1e-15  # J below this is zero for the comparison (the shipped plans' J are 1e-12 to 1e-9)
 _OPTIONAL = ("family", "family_digest", "torque_limit_nm", "peak_torque_nm", "peak_torque_per_joint_nm", "peak_torque_joint",
-             "peak_torque_time_s", "start_torque_nm", "torque_check_dt")  # plan-file keys that may be absent (None)
+             "peak_torque_time_s", "start_torque_nm", "torque_check_dt", "torque_transient_s")  # keys that may be absent (None)
 
 
 class PlanError(SchemaError):
@@ -79,6 +79,7 @@ class Plan:
     peak_torque_time_s: float | None = None
     start_torque_nm: float | None = None
     torque_check_dt: float | None = None
+    torque_transient_s: float | None = None
 
     @property
     def feasible(self) -> bool:
@@ -123,6 +124,7 @@ class Plan:
             "peak_torque_time_s": self.peak_torque_time_s,
             "start_torque_nm": self.start_torque_nm,
             "torque_check_dt": self.torque_check_dt,
+            "torque_transient_s": self.torque_transient_s,
         }
 
 
@@ -178,7 +180,7 @@ def finish_plan(
         theta_f=problem.family.final_angle(x),
         rollout_dt=problem.dt,
         duration=case.duration,
-        range_rad=case.range_rad,
+        range_rad=float(np.max(problem.family.amplitude)),
         family=spec,
         family_digest=family_digest(spec),
         torque_limit_nm=None if lim is None else [float(v) for v in lim],
@@ -188,6 +190,7 @@ def finish_plan(
         peak_torque_time_s=profile.peak_time,
         start_torque_nm=profile.start,
         torque_check_dt=float(profile.t[1] - profile.t[0]),
+        torque_transient_s=transient_end(profile, getattr(problem.family, "fine_window", 0.0)),
     )
 
 
@@ -222,8 +225,8 @@ def load_plan(
         path: the plan file.
         case: the run's case (None: not checked).
         model: the run's model (None: not checked).
-        family: the run's trajectory family: ``"case"`` (default: the case's own, ``family.case_family``
-            at its initial state, checked when ``case`` and ``model`` are given), a ``JointTrajectories``
+        family: the run's trajectory family: ``"case"`` (default: the family the case allows for this plan,
+            ``family.plan_family`` at its initial state, checked when ``case`` and ``model`` are given), a ``JointTrajectories``
             or its ``spec()``, or None (not checked; the cost is then re-evaluated in the plan's own family).
 
     Raises:
@@ -259,7 +262,10 @@ def load_plan(
     if isinstance(family, str):
         if family != "case":
             raise ValueError(f"family must be 'case', a JointTrajectories, a spec or None, got {family!r}")
-        family = case_family(model, case, state) if both else None
+        try:
+            family = plan_family(model, case, state, p.family) if both else None
+        except ValueError as exc:
+            raise PlanError(f"plan {path}: {exc}") from None
     if family is not None:
         check_family(p, family, where=f"plan {path}")
     if both:
@@ -331,7 +337,8 @@ def family_from_spec(spec: dict) -> JointTrajectories:
     blend = {k: np.asarray(spec[k], float) for k in ("start_p", "start_v") if spec.get(k) is not None}
     try:
         return JointTrajectories(float(spec["duration"]), arr["center"], arr["amplitude"], arr["a1"], a0=arr["a0"],
-                                 a2=arr["a2"], start_term=float(spec["start_term_s"]), start_b=arr["start_b"], **blend)
+                                 a2=arr["a2"], start_term=float(spec["start_term_s"]), start_b=arr["start_b"],
+                                 fine_window=float(spec.get("fine_window_s", 0.0)), **blend)
     except ValueError as exc:
         raise PlanError(f"the plan's family: {exc}") from None
 

@@ -26,7 +26,8 @@ ROLLOUT_MIN_STEPS = 30
 _N_SEL = 8  # prescribed joints
 _TORQUE = 1e6  # (N m) the case schema's largest joint-torque limit
 _NULLABLE = ("decision", "family", "family_digest", "torque_limit_nm", "peak_torque_nm", "peak_torque_per_joint_nm",
-             "peak_torque_joint", "peak_torque_time_s", "start_torque_nm", "torque_check_dt", "omega_s_deg_s")
+             "peak_torque_joint", "peak_torque_time_s", "start_torque_nm", "torque_check_dt", "omega_s_deg_s",
+             "torque_transient_s")
 
 FAMILY_SCHEMA = Table("family", (
     Field("family", "string", "", f"the family's name (`{FAMILY}`)"),
@@ -43,8 +44,10 @@ FAMILY_SCHEMA = Table("family", (
     Field("start_b", "numbers", "1/s^2", "b_i, the start term's P''(0) (zero without one)", length=_N_SEL),
     Field("start_p", "numbers", "rad", "p_i, the start term's P(0) (a blended continuation's; absent: zero)", None,
           length=_N_SEL),
-    Field("start_v", "numbers", "1/s", "v_i, the start term's P'(0) (a blended continuation's; absent: zero)", None,
-          length=_N_SEL),
+    Field("start_v", "numbers", "1/s", "v_i, the start term's P'(0) (a blended continuation's or a brake's; absent: zero)",
+          None, length=_N_SEL),
+    Field("fine_window_s", "number", "s", "the first seconds the rollout resolves with finer steps (a brake's start "
+          "term; absent: none)", None, low=0, high=3600),
 ), doc="`family`: the trajectory family the plan was made in (`JointTrajectories.spec()`, docs/planning.md).")
 
 DECISION_SCHEMA = Table("decision", (
@@ -63,7 +66,8 @@ PLAN_SCHEMA = Table("plan file", (
     Field("seed", "integer", "", "the planner's seed", low=0, high=2**64 - 1),
     Field("selected", "strings", "", "the 8 prescribed joints, in case order", length=_N_SEL),
     Field("duration", "number", "s", "the case's maneuver time (as in case files)", low=0, high=3600, low_open=True),
-    Field("range_rad", "number", "rad", "the case's joint half-range (its range_deg in rad)", low=0, high=math.pi / 2,
+    Field("range_rad", "number", "rad", "the joint half-range the plan used: the case's range_deg in rad, or a wider "
+          "one up to its max_range_deg (planning.capture)", low=0, high=math.pi / 2,
           low_open=True, high_open=True),
     Field("rollout_dt", "number", "s", f"RK4 step of the rollout the cost was evaluated with, at most duration / "
           f"{ROLLOUT_MIN_STEPS} (a coarser step cannot resolve the trajectory)", low=0, high=3600 / ROLLOUT_MIN_STEPS,
@@ -94,6 +98,8 @@ PLAN_SCHEMA = Table("plan file", (
     Field("peak_torque_time_s", "number", "s", "the time of the peak", None, low=0),
     Field("start_torque_nm", "number", "N m", "predicted largest joint torque at t0", None, low=0),
     Field("torque_check_dt", "number", "s", "the check grid's step", None, low=0, low_open=True),
+    Field("torque_transient_s", "number", "s", "when the plan's torque transients end (planning.torque.transient_end; the "
+          "tracker's fast start phase covers them; absent: the fixed start phase)", None, low=0, high=3600),
 ), doc="A plan (`scripts/plan.py` writes it; `mjdetumble/planning/plans/*.json` are shipped).")
 
 RULES = (

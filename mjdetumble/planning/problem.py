@@ -28,7 +28,7 @@ from mjdetumble.model.cases import Case
 from mjdetumble.model.params import Model
 from mjdetumble.model.rotations import quat_to_matrix
 from mjdetumble.planning.cost import FAILED_COST, uniaxial_cost, uniaxial_residual
-from mjdetumble.planning.family import case_family
+from mjdetumble.planning.family import case_family, plan_family
 from mjdetumble.planning.limits import enforce
 from mjdetumble.planning.optimizers import OptProblem, OptResult, minimize
 from mjdetumble.planning.optimizers.restarts import POOL_SPREAD_WIDE, coarse_step, start_pool
@@ -119,6 +119,21 @@ class PlanProblem:
         self.rollouts = 0  # every rollout, whatever its step
         self.coarse_rollouts = 0  # those at another step than ``dt`` (the coarse stage of Gauss-Newton)
 
+    @classmethod
+    def for_plan(cls, model: Model, case: Case, plan_: Plan, **kwargs) -> PlanProblem:
+        """The problem a plan of ``case`` belongs to: its family rebuilt from the case and the plan (``family.plan_family``).
+
+        Raises:
+            PlanError: the plan's family is not one the case allows (another start, a range beyond its maximum).
+        """
+        state = kwargs.pop("state", None)
+        state = initial_state(model, case) if state is None else state
+        try:
+            family = plan_family(model, case, state, plan_.family)
+        except ValueError as exc:
+            raise PlanError(f"the plan for {plan_.case!r}: {exc}") from None
+        return cls(model, case, state=state, family=family, **kwargs)
+
     def run(self, x: np.ndarray, *, record: bool = False, dt: float | None = None) -> RolloutResult:
         """Roll out decision vectors (B, 24) or (24,) (``dt``: another rollout step than the problem's)."""
         x = np.atleast_2d(x)
@@ -208,10 +223,15 @@ class PlannedMotion:
     sigma_min: float
 
 
-def planned_motion(problem: "PlanProblem", x: np.ndarray, *, dt: float | None = None) -> PlannedMotion:
-    """Roll out one decision vector (24,) with histories, for figures, tracking and checks."""
+def planned_motion(problem: "PlanProblem", x: np.ndarray, *, dt: float | None = None, uniform: bool = False) -> PlannedMotion:
+    """Roll out one decision vector (24,) with histories, for figures, tracking and checks.
+
+    ``uniform``: on the uniform grid of step ``dt`` even where the family asks for a finer start (a brake's
+    ``fine_window``): the grid a tracker samples the plan on.
+    """
     dt = problem.dt if dt is None else dt
-    res = rollout(problem.model, problem.state, problem.case.selected, problem.family, np.asarray(x)[None], dt=dt, record=True)
+    family = dataclasses.replace(problem.family, fine_window=0.0) if uniform else problem.family
+    res = rollout(problem.model, problem.state, problem.case.selected, family, np.asarray(x)[None], dt=dt, record=True)
     R = quat_to_matrix(res.quat[0])  # (n, 3, 3)
     A_sr = R[-1] @ spin_axes(res.inertia_f[0], res.omega[0][-1], BASE_X)  # final spin axes in the inertial frame
     ws = np.einsum("nab,nb->na", R, res.omega[0]) @ A_sr

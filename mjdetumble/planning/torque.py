@@ -92,11 +92,16 @@ def predicted_torques(problem, X: np.ndarray, *, dt: float | None = None) -> tup
 
 def torques_of(problem, res: RolloutResult, X: np.ndarray) -> np.ndarray:
     """(B, n, 8) torques, N m, of plans X (B, 24) along their recorded rollout ``res`` (zero where it failed)."""
-    sel = np.asarray(problem.case.selected)
+    return torques_along(problem.model, problem.case.selected, problem.family, res, X)
+
+
+def torques_along(model, selected: np.ndarray, family, res: RolloutResult, X: np.ndarray) -> np.ndarray:
+    """(B, n, 8) torques, N m, of decision vectors X (B, 24) of ``family`` along their recorded rollout ``res``."""
+    sel = np.asarray(selected)
     nb, n = res.theta.shape[:2]
     nu = np.concatenate([np.zeros((nb, n, 3)), res.omega, res.theta_dot], -1)
-    _, _, qdd = problem.family.evaluate(X, res.t)
-    h, B = D.condensed(D.tree_terms(problem.model, res.theta, nu))
+    _, _, qdd = family.evaluate(X, res.t)
+    h, B = D.condensed(D.tree_terms(model, res.theta, nu))
     idx = 6 + sel
     B22 = B[..., idx[:, None], idx]
     good = res.ok[:, None] & np.all(np.isfinite(B22), axis=(-1, -2)) & np.all(np.isfinite(h), -1)
@@ -109,6 +114,26 @@ def torque_profile(problem, x: np.ndarray, *, dt: float = CHECK_DT) -> TorquePro
     """One plan's torque profile on the rollout grid of step ``dt`` (default: the check grid, 0.05 s)."""
     t, u, ok = predicted_torques(problem, np.asarray(x, float)[None], dt=dt)
     return TorqueProfile(t, u[0], np.asarray(problem.case.selected), bool(ok[0]))
+
+
+TRANSIENT_SHARE = 0.25  # a torque transient: |du/dt| above this share of the plan's largest rate ...
+TRANSIENT_RATE = 100.0  # (N m/s) ... and above this (a smooth plan's few N m/s are no transient)
+
+
+def transient_end(profile: TorqueProfile, fine_window: float = 0.0) -> float:
+    """The time after which the plan's torques change slowly, s (0: no transient).
+
+    The later of a brake's window (``fine_window``: the family's brake time) and the last time at which
+    some joint's torque rate |du/dt| exceeds both TRANSIENT_SHARE of the plan's largest rate and
+    TRANSIENT_RATE, on the profile's grid. On the 0.05 s check grid: Case 1's shipped plan none (its
+    largest rate is 15 N m/s), Case 2's 1.1 s (its start ramp, 2,400 N m/s). The tracker's fast start
+    phase covers it (``studies.tracking.runner``).
+    """
+    if profile.t.size < 2:
+        return float(fine_window)
+    rate = np.abs(np.gradient(profile.u, profile.t, axis=0)).max(1)
+    hot = np.flatnonzero(rate > max(TRANSIENT_SHARE * rate.max(), TRANSIENT_RATE))
+    return max(float(fine_window), float(profile.t[hot[-1]]) if hot.size else 0.0)
 
 
 def hinge_rows(u: np.ndarray, limit: np.ndarray) -> np.ndarray:

@@ -48,6 +48,9 @@ _E_FREE_INV = np.linalg.inv(_E_FREE)
 
 
 FAMILY = "sine-polynomial/1"  # the family's name in plan files
+# Share of the capture's rate x brake time at which a brake family's polynomial starts (``braking``): at 2/5 the
+# braking rate (1 - s)^3 (1 + 3 s) falls to zero without reversing (the smallest share that never reverses is 1/3)
+BRAKE_SHARE = 0.4
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,7 +67,9 @@ class JointTrajectories:
         start_term: t_b, the start term's length, s (0: none, the paper's family).
         start_b: (8,) b_i, the start term's P''(0), 1/s^2 (zero without a start term).
         start_p: (8,) p_i, the start term's P(0), rad (a continuation's blend; zero otherwise).
-        start_v: (8,) v_i, the start term's P'(0), 1/s (a continuation's blend; zero otherwise).
+        start_v: (8,) v_i, the start term's P'(0), 1/s (a continuation's blend or a brake; zero otherwise).
+        fine_window: s, the first seconds the rollout resolves with finer steps (a brake's start term,
+            shorter than the rollout step can follow; 0: the rollout's uniform grid).
     """
 
     duration: float
@@ -77,6 +82,7 @@ class JointTrajectories:
     start_b: np.ndarray | None = None
     start_p: np.ndarray | None = None
     start_v: np.ndarray | None = None
+    fine_window: float = 0.0
 
     def __post_init__(self):
         zeros = np.zeros_like(np.asarray(self.center, float))
@@ -85,6 +91,8 @@ class JointTrajectories:
                 object.__setattr__(self, name, zeros.copy())
         if not (0.0 <= self.start_term <= self.duration):
             raise ValueError(f"start_term must be in [0, duration = {self.duration:g}] s, got {self.start_term}")
+        if not (0.0 <= self.fine_window < self.duration):
+            raise ValueError(f"fine_window must be in [0, duration = {self.duration:g}) s, got {self.fine_window}")
 
     @classmethod
     def from_initial(
@@ -135,6 +143,46 @@ class JointTrajectories:
             return cls(float(duration), c, amp, duration * p1, a0=p0, a2=None, start_term=float(start_term), start_b=p2)
         return cls(float(duration), c, amp, duration * p1, a0=p0, a2=duration**2 * p2 / 2, start_term=0.0)
 
+    @classmethod
+    def braking(
+        cls,
+        theta0: np.ndarray,
+        theta_dot0: np.ndarray,
+        theta_ddot0: np.ndarray,
+        *,
+        half_range: float,
+        duration: float,
+        brake_s: float,
+    ):
+        """The brake family: the capture rates stopped within ``brake_s`` by the start term, then the polynomial from rest.
+
+        The polynomial starts at rest (a_i1 = a_i2 = 0) at the braked value D_i = BRAKE_SHARE T_b P_i'(0),
+        and the start term carries the capture's rate and acceleration away over t_b = ``brake_s``:
+        S_i = -D_i h_p(s) + v_i t_b h_v(s) + b_i t_b^2 g(s) / 2 (module docstring). With the natural
+        acceleration as b_i the capture needs no torque at t0, and with BRAKE_SHARE = 2/5 the braking rate
+        is v_i (1 - s)^3 (1 + 3 s) (b = 0): it falls to zero without reversing. The decision variables keep
+        their meaning; x = 0 is the pure brake (the joints come to rest at D_i and stay: the hold test).
+
+        Args:
+            theta0: (8,) the selected joints' angles at t0, rad.
+            theta_dot0: (8,) their rates, rad/s.
+            theta_ddot0: (8,) their accelerations (the natural ones: no torque at t0), rad/s^2.
+            half_range: A, rad.
+            duration: T, s.
+            brake_s: t_b, s, in (0, T).
+
+        Raises:
+            ValueError: a brake time outside (0, T), or the checks of ``from_initial``.
+        """
+        if not (0 < brake_s < duration):
+            raise ValueError(f"the brake time must lie in (0, {duration:g}) s, got {brake_s:g}")
+        base = cls.from_initial(theta0, theta_dot0, half_range=half_range, duration=duration, theta_ddot0=theta_ddot0,
+                                start_term=brake_s)
+        v = base.a1 / duration  # P'(0), 1/s
+        d = BRAKE_SHARE * brake_s * v
+        return cls(float(duration), base.center, base.amplitude, np.zeros_like(v), a0=d, a2=None, start_term=float(brake_s),
+                   start_b=base.start_b, start_p=-d, start_v=v, fine_window=float(brake_s))
+
     def spec(self) -> dict:
         """What defines this family, for plan files (a plan is only valid in the family it was made in)."""
         spec = {
@@ -144,6 +192,8 @@ class JointTrajectories:
         for k in ("start_p", "start_v"):  # a continuation's blend only: the files of other families stay as they were
             if np.any(getattr(self, k)):
                 spec[k] = np.asarray(getattr(self, k), float).tolist()
+        if self.fine_window > 0:  # a brake's: likewise absent elsewhere
+            spec["fine_window_s"] = self.fine_window
         return spec
 
     def _start(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

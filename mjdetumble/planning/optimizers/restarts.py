@@ -299,10 +299,23 @@ def restarted_gauss_newton(
             best = res
         if res.success:
             break
-    if best is None:
-        raise RuntimeError("no Gauss-Newton start could be made")  # pragma: no cover - the local pool always yields one
+    if best is None:  # the stages asked for (e.g. wide starts alone) held no regular start
+        x0 = 0.5 * (np.asarray(problem.lower, float) + np.asarray(problem.upper, float))
+        msg = f"GN: no regular start in the pools ({counted.total} rollouts): {Status.STALLED.value}"
+        return OptResult(x0, FAILED_COST, Status.STALLED, msg, counted.total, 0, np.array([FAILED_COST]))
     msg = (
         f"GN: best J = {best.cost:.3e} after {log.its} iterations in {k + 1} attempt(s) "
         f"({counted.total} rollouts incl. start pools, {counted.coarse} of them coarse): {best.status.value}"
     )
-    return OptResult(best.x, best.cost, best.status, msg, counted.total, log.its, np.minimum.accumulate(np.array(log.hist)))
+    return OptResult(best.x, best.cost, best.status, msg, counted.total, log.its, best_so_far(log.hist))
+
+
+def best_so_far(history) -> np.ndarray:
+    """The best cost after each iteration, with a singular start's J = inf counted as FAILED_COST.
+
+    Every start of an attempt can be singular (J = inf in Gauss-Newton's own history) and a later one
+    reach the goal: the history must still be finite (plan files refuse inf), and FAILED_COST is the
+    cost the planners give a failed rollout anyway.
+    """
+    h = np.asarray(history, float)
+    return np.minimum.accumulate(np.where(np.isfinite(h), h, FAILED_COST))

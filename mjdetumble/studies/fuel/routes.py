@@ -150,7 +150,7 @@ def final_body(model: Model, case: Case, plan) -> dict:
     """
     from mjdetumble.planning.problem import PlanProblem, planned_motion
 
-    motion = planned_motion(PlanProblem(model, case), plan.x, dt=0.25)
+    motion = planned_motion(PlanProblem.for_plan(model, case, plan), plan.x, dt=0.25)
     I_f, _ = locked_body(model, motion.theta[-1])
     p1 = principal_axes(I_f)[1][:, 0]
     p1 = p1 * np.sign(p1[np.argmax(np.abs(p1))])

@@ -3,15 +3,18 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from mjdetumble.model.cases import START_MODES, CaseError, load_case, with_overrides
+from mjdetumble.model.cases import AUTO, START_MODES, CaseError, load_case, with_overrides
 from mjdetumble.model.params import load_model
+from mjdetumble.planning.capture import BUDGET_MAX_S, CaptureOptions, plan_capture
 from mjdetumble.planning.family import case_family, describe
+from mjdetumble.planning.hold import hold_test as run_hold_test
 from mjdetumble.planning.optimizers import METHODS, Status, method_options
 from mjdetumble.planning.optimizers.defaults import CLI_MAX_ITER
 from mjdetumble.planning.plan_schema import check_rollout_dt
@@ -41,6 +44,8 @@ def run(
     start: str | None = None,
     start_term: float | None = None,
     torque_limit: float | None = None,
+    budget: float = CaptureOptions.budget_s,
+    hold_test: bool = False,
 ) -> int:
     """Plan a case (see scripts/plan.py for the options), print progress, write the plan JSON and figures.
 
@@ -67,12 +72,19 @@ def run(
         start_term: the natural start's start term, s, instead of the case's.
         torque_limit: one joint-torque limit for the selected joints, N m, instead of the case's
             ``[limits]`` (0: unlimited).
+        budget: an ``auto`` start's search time, s (``planning.capture.CaptureOptions.budget_s``).
+        hold_test: only run the hold test (``planning.hold``) and print its line.
+
+    With ``start = "auto"`` (the case's ``[trajectory]`` or ``start``) the search of
+    ``planning.capture.plan_capture`` runs (hold test, then brake and natural starts over the range
+    ladder); a capture it cannot plan gets one line ``no plan: <category>: ...`` and nothing is written.
 
     Returns:
         0 if the plan reaches the case's goal within the torque limit, 3 if it reaches the goal but
         needs more torque than the limit, else 2; also 2 (with ``error: ...`` on stderr, nothing
         written) for options that cannot run, and for a plan the plan schema refuses (a non-finite
-        cost or state: not written).
+        cost or state: not written). With an ``auto`` start: 0 planned, 3 no plan (nothing written).
+        With ``hold_test``: 0 holdable, 3 not.
     """
     try:
         c, problem, out, opts = _prepare(
@@ -81,9 +93,19 @@ def run(
             range_deg=range_deg, figures=figures, no_figures=no_figures, start=start, start_term=start_term,
             torque_limit=torque_limit,
         )
+        check_value("--budget", budget, flags.number(low=0, high=BUDGET_MAX_S, low_open=True))
     except (CaseError, PlanError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    if hold_test:
+        h = run_hold_test(problem.model, c, problem.state, torque_limit=problem.torque_limit)
+        print(f"{c.name}: {h.message}")
+        return 0 if h.holdable else 3
+    if (start or c.trajectory.get("start")) == AUTO:
+        if method != "gn":
+            print("error: --method: the auto start plans with gn only", file=sys.stderr)
+            return 2
+        return _run_auto(c, problem, out, opts, seed=seed, budget=budget, figures=figures, no_figures=no_figures)
     t0 = time.perf_counter()
 
     def progress(it, best, evals):
@@ -110,6 +132,32 @@ def run(
     return 0 if p.status != Status.INFEASIBLE.value else 3
 
 
+def _run_auto(c, problem, out: Path, opts: dict, *, seed, budget, figures, no_figures) -> int:
+    """The auto start: ``plan_capture``'s search, its progress lines, the plan file and figures on success."""
+    options = CaptureOptions(budget_s=float(budget), dt=problem.dt, max_iter=int(opts["max_iter"]))
+    print(f"planning {c.name} ({', '.join(c.selected_names)} prescribed, ±{np.degrees(c.range_rad):g} deg up to "
+          f"±{np.degrees(c.widest_range_rad):g}, {c.duration:g} s), auto start, seed {seed}", flush=True)
+    res = plan_capture(problem.model, c, seed=seed, options=options, torque_limit=problem.torque_limit,
+                       progress=lambda line: print(line, flush=True))
+    if not res.success:
+        print(f"no plan: {res.message} ({res.wall_s:.1f} s)", file=sys.stderr)
+        return 3
+    p = res.plan
+    try:
+        save_plan(p, out)
+    except PlanError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(res.message)
+    _print_plan(p, out)
+    if not no_figures:
+        stem = (Path(figures) / f"plan_{c.name}") if figures else out.with_suffix("")
+        fam = PlanProblem.for_plan(problem.model, c, p, state=problem.state)
+        plan_figures(p, planned_motion(fam, p.x), c.selected, stem)
+        print(f"figures: {stem}_joints.png, {stem}_omega_s.png, {stem}_history.png")
+    return 0
+
+
 def check_options(*, method, seed, max_iter, restarts, wide_restarts, global_restarts, coarse_dt, dt, start, start_term,
                   torque_limit, out, figures, no_figures) -> dict:
     """The options that need no case, checked by the scripts' flag rules, converted.
@@ -124,8 +172,8 @@ def check_options(*, method, seed, max_iter, restarts, wide_restarts, global_res
         raise InputError(f"--method: unknown planner {method!r}; choose from {sorted(METHODS)}")
     if start is not None and start not in START_MODES:
         raise InputError(f"--start: unknown start {start!r}; choose from {list(START_MODES)}")
-    if start == "rest" and start_term is not None:
-        raise InputError("--start-term: the start term belongs to the natural start, not to --start rest")
+    if start in ("rest", AUTO) and start_term is not None:
+        raise InputError(f"--start-term: the start term belongs to the natural and brake starts, not to --start {start}")
     if figures is not None and no_figures:
         raise InputError("--figures: given with --no-figures")
     v = dict(seed=check_value("--seed", seed, flags.seed), dt=check_value("--dt", dt, flags.positive_float),
@@ -186,7 +234,9 @@ def _prepare(*, case, case_file, method, seed, out, max_iter, restarts, wide_res
     model = load_model()
     lim = v["torque_limit"]
     problem = PlanProblem(model, c, dt=v["dt"], torque_limit="case" if lim is None else (lim if lim > 0 else None))
-    if start is not None or start_term is not None:
+    if start == AUTO:
+        c = dataclasses.replace(c, trajectory={**c.trajectory, "start": AUTO})
+    elif start is not None or start_term is not None:
         problem.family = case_family(model, c, problem.state, start=start, start_term=v["start_term"])
     plan_path = v["out"] or check_file("--out", Path("out/plans") / f"{c.name}_{method}.json")
     opts = method_options(method, max_iter=v["max_iter"] or CLI_MAX_ITER[method], restarts=v["restarts"],

@@ -34,7 +34,7 @@ def run_plant(plant, case: Case, plan: Plan, *, model: Model, options: ReplanOpt
 
     ``family`` is the plan's trajectory family (default: the case's, ``PlanProblem(model, case).family``).
     """
-    problem = PlanProblem(model, case, family=family)
+    problem = PlanProblem(model, case, family=family) if family is not None else PlanProblem.for_plan(model, case, plan)
     return closed_loop(plant, case, plan.x, model=model, state=problem.state, family=problem.family, options=options,
                        track=track, progress=progress)
 
@@ -76,7 +76,7 @@ def replan_metrics(res: ClosedLoopResult, *, case: Case, model: Model, plant_mod
            "joint_tracking_error_rad": res.joint_tracking_error_rad, "max_joint_torque_nm": res.max_joint_torque_nm,
            "max_hold_torque_nm": res.max_hold_torque_nm, "momentum_drift": res.momentum_drift,
            "plant_model_digest": plant_model.digest()}
-    nominal = PlanProblem(model, case, family=family)
+    nominal = PlanProblem(model, case, family=family) if family is not None else PlanProblem.for_plan(model, case, plan)
     r0, _ = predicted_residual(nominal, plan.x, plant_model, dt=rollout_dt)
     out["open_loop_predicted_transverse_fraction_tf"] = float(np.linalg.norm(r0))
     out["predicted_transverse_fraction_tf"] = out["open_loop_predicted_transverse_fraction_tf"]

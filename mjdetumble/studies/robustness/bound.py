@@ -176,7 +176,7 @@ class Sensitivity:
 def _sensitivity_column(spec: tuple) -> np.ndarray:
     """One finite-difference evaluation (a Runner task): the residual with parameter ``index`` perturbed (-1: nominal)."""
     case, plan, model, index, step, dt = spec
-    problem = PlanProblem(model, case)
+    problem = PlanProblem.for_plan(model, case, plan)
     pm = model if index < 0 else perturb_parameter(model, index, step)
     r, inertia = predicted_residual(problem, plan.x, pm, dt=dt)
     return np.concatenate([r, inertia.ravel()])

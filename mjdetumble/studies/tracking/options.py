@@ -22,6 +22,7 @@ _SAMPLE_DT = 0.1  # (Seconds) recorded histories
 _COAST = 60.0  # (Seconds) default coast after tf
 _REFERENCE_DT = 0.25  # (Seconds) grid of the planned rollout (error vs 0.025 s: case1 4e-8; vs 0.01 s: case2_20s 8e-6 deg/s)
 
+START_MARGIN_S = 0.5  # (Seconds) the fast start phase runs this long past the plan's last torque transient
 
 class TrackingError(ValueError):
     """Options that cannot run (period not a multiple of the timestep, negative coast, ...)."""
@@ -36,7 +37,10 @@ class TrackOptions:
         start_control_dt: control period of the maneuver's first ``start_control_s`` seconds, s (a
             multiple of the plant timestep).
         start_control_s: length of that start phase, s (0: none; rounded up to a whole number of both
-            periods; the start period is at most ``control_dt``).
+            periods; the start period is at most ``control_dt``); with ``start_follows_plan`` its minimum.
+        start_follows_plan: lengthen the start phase to cover the plan's torque transients
+            (the plan file's ``torque_transient_s``: ``planning.torque.transient_end``, plus ``START_MARGIN_S``),
+            wherever they end; plans without that field keep ``start_control_s``.
         lock_control_dt: control period of the lock after tf, s (holding a steady spin needs no more).
         sample_dt: interval of the recorded histories and diagnostics, s.
         coast: time simulated after tf with the joints locked, s (0 or a multiple of the plant timestep).
@@ -50,6 +54,7 @@ class TrackOptions:
     control_dt: float = _CONTROL_DT
     start_control_dt: float = _START_CONTROL_DT
     start_control_s: float = _START_CONTROL_S
+    start_follows_plan: bool = True
     lock_control_dt: float = _LOCK_CONTROL_DT
     sample_dt: float = _SAMPLE_DT
     coast: float = _COAST

@@ -37,7 +37,7 @@ class Reference:
         self.tf = float(problem.case.duration)
         self.selected = np.asarray(problem.case.selected)
         self.theta_f = self.family.evaluate(self.x, np.array([self.tf]))[0][0]
-        motion = planned_motion(problem, self.x, dt=dt)
+        motion = planned_motion(problem, self.x, dt=dt, uniform=True)  # the tracker's grid
         self.motion = motion
         self.t = motion.t
         R = quat_to_matrix(motion.quat)

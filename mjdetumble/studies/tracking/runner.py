@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Callable
 
 import numpy as np
@@ -14,7 +15,7 @@ from mjdetumble.planning.problem import Plan, PlanError, PlanProblem, check_fami
 from mjdetumble.planning.torque import torque_profile
 from mjdetumble.studies.tracking.loop import simulate
 from mjdetumble.studies.tracking.measures import metrics
-from mjdetumble.studies.tracking.options import DEFAULT_OPTIONS, TrackOptions, start_phase
+from mjdetumble.studies.tracking.options import DEFAULT_OPTIONS, START_MARGIN_S, TrackOptions, start_phase
 from mjdetumble.studies.tracking.reference import Reference
 from mjdetumble.studies.tracking.result import TrackResult
 
@@ -130,9 +131,13 @@ def prepare(
     options.check(timestep=plant.timestep, duration=case.duration)
     if hasattr(plant, "set_torque_limit"):
         plant.set_torque_limit(case.joint_torque_limit)  # the case's [limits]: MuJoCo saturates there
-    problem = PlanProblem(model, case)
+    problem = PlanProblem.for_plan(model, case, plan)
     check_family(plan, problem.family, where=f"plan for {plan.case!r}")
     check_plan_torque(plan, case, problem)
+    if options.start_follows_plan and options.start_control_s > 0 and plan.torque_transient_s is not None:
+        end = plan.torque_transient_s + START_MARGIN_S  # the plan's own measure (plans from before it: the fixed phase)
+        if end > options.start_control_s:  # the fast start phase covers the plan's torque transients
+            options = dataclasses.replace(options, start_control_s=math.ceil(end * 10) / 10)
     reference = Reference(problem, plan.x, dt=options.grid_dt(timestep=plant.timestep, duration=case.duration))
     controller = ComputedTorque(model, case.selected, kp=case.tracker["kp"], kd=case.tracker["kd"])
     return Setup(

@@ -1,0 +1,303 @@
+"""Planning the captures users bring: the hold test first, then the family and the range the capture needs.
+
+``plan_capture`` is what ``scripts/plan.py`` runs for a case whose ``[trajectory].start`` is ``"auto"``
+(every capture ``scripts/captures.py`` writes) and ``scripts/plan_suite.py`` for each capture:
+
+1. **Hold test** (``planning.hold``): a capture that no brake holds is refused at once, in the category
+   the test found (``singular at capture`` or ``torque limit``): no trajectory can begin without
+   taking the capture's rates out of the joints.
+2. **Attempts**, cheapest first: for each range of the ladder (the case's ``range_deg``, then multiples
+   of it up to the maximum range, ``CaptureOptions.range_factors``), each start of
+   ``CaptureOptions.starts`` (the brake family at the hold test's brake time, then the natural start):
+   a quick screen (the local start pool: if none of its trajectories stays regular, the attempt is
+   skipped), then Gauss-Newton with a few restarts (more at the widest range). The first plan that
+   reaches the goal within the torque limit is the result: the smallest range that reaches the goal.
+3. **Failure categories** (``FAILURE_CATEGORIES``), one line each: ``singular at capture`` and
+   ``torque limit`` (from the hold test, or: a plan reached the goal only above the torque limit),
+   ``unreachable within the maximum range`` (every attempt ended above the goal),
+   ``time budget`` (``CaptureOptions.budget_s`` ran out first).
+
+The order of the starts and the ladder were chosen by measurement on the capture suite
+(docs/planning.md, "Captures").
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Callable
+
+import numpy as np
+
+from mjdetumble.analytic import kinematics as K
+from mjdetumble.analytic.initial import initial_state
+from mjdetumble.analytic.spin import principal_axes
+from mjdetumble.model.cases import Case
+from mjdetumble.model.params import Model
+from mjdetumble.model.rotations import quat_to_matrix
+from mjdetumble.planning.cost import FAILED_COST
+from mjdetumble.planning.family import case_family, family_choices
+from mjdetumble.planning.hold import BRAKE_TIMES, SINGULAR, TORQUE, HoldResult, brake_trial, hold_test
+from mjdetumble.planning.optimizers import Status, method_options
+from mjdetumble.planning.optimizers.restarts import start_pool
+from mjdetumble.planning.plan_file import Plan
+from mjdetumble.planning.problem import PlanProblem, plan
+
+BUDGET_MAX_S = 3600.0  # (Seconds) the largest search budget: an hour per capture is a unit typo, not a search
+UNREACHABLE = "unreachable within the maximum range"
+BUDGET = "time budget"
+FAILURE_CATEGORIES = (SINGULAR, UNREACHABLE, TORQUE, BUDGET)
+
+
+@dataclasses.dataclass(frozen=True)
+class CaptureOptions:
+    """How ``plan_capture`` searches (the widest range is the case's: ``Case.widest_range_rad``).
+
+    Attributes:
+        budget_s: wall time for the whole search, s (then: ``time budget``).
+        range_factors: the ladder, multiples of the case's range_deg (capped at the maximum, which is always tried).
+        starts: the families tried, in order: the first at every range, the others at the widest only.
+        max_iter: Gauss-Newton iterations per attempt.
+        restarts, wide_restarts, global_restarts: starts per attempt from the local, wide and uniform pools
+            below the widest range.
+        final_wide_restarts, final_global_restarts: the same at the widest range (the last chance).
+        skip_below: ranges below this share of the capture's momentum-to-major-axis angle
+            (``momentum_axis_angle``) are not tried: the issue's measurement at +-15 deg (every success at an
+            angle <= 15 deg, every failure >= 31 deg) and the suite's (docs/planning.md, "Captures").
+        more_brakes: after the first pass, slower brakes that hold to try the ladder with again (``_schedule``).
+        widen_above: below the widest range, a gentle start that ends above this J goes to the next range at once
+            (J 0.1-0.8 on the suite's range-limited captures; plans that converge pass 1e-2 within a few iterations).
+        dt: the rollout step, s.
+    """
+
+    budget_s: float = 120.0
+    range_factors: tuple[float, ...] = (1.0, 2.0, 4.0)
+    starts: tuple[str, ...] = ("brake", "natural")
+    max_iter: int = 80
+    restarts: int = 1
+    wide_restarts: int = 3
+    global_restarts: int = 0
+    final_wide_restarts: int = 10
+    final_global_restarts: int = 2
+    widen_above: float = 0.5
+    skip_below: float = 0.5
+    more_brakes: int = 2
+    dt: float = 0.5
+
+    def validate(self) -> None:
+        """Refuse options that cannot run (ValueError naming the option)."""
+        if not (math.isfinite(self.budget_s) and 0 < self.budget_s <= BUDGET_MAX_S):
+            raise ValueError(f"budget_s must lie in (0, {BUDGET_MAX_S:g}] s, got {self.budget_s}")
+        if not self.range_factors or any(not (f >= 1) for f in self.range_factors):
+            raise ValueError(f"range_factors must be >= 1, got {self.range_factors}")
+        if not self.starts or any(s not in ("brake", "natural", "rest") for s in self.starts):
+            raise ValueError(f"starts must name brake, natural or rest, got {self.starts}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Attempt:
+    """One (range, start) tried: what it reached."""
+
+    range_deg: float
+    start: str
+    start_term_s: float | None
+    cost: float  # best J (FAILED_COST: every start singular)
+    status: str  # the planner's status, or "skipped: ..." (the screen found no regular start)
+    peak_torque_nm: float | None
+    wall_s: float
+    rollouts: int
+
+
+@dataclasses.dataclass(frozen=True)
+class CaptureOutcome:
+    """The result of ``plan_capture``.
+
+    Attributes:
+        plan: the plan (J below the goal, within the torque limit), or None.
+        category: "" on success, else one of FAILURE_CATEGORIES.
+        message: one line for people.
+        hold: the hold test's result.
+        attempts: every attempt, in order.
+        wall_s: the whole search, s.
+    """
+
+    plan: Plan | None
+    category: str
+    message: str
+    hold: HoldResult
+    attempts: tuple[Attempt, ...]
+    wall_s: float
+    momentum_axis_deg: float | None = None
+
+    @property
+    def success(self) -> bool:
+        """Whether a plan was found."""
+        return self.plan is not None
+
+    def to_json(self) -> dict:
+        """The outcome as JSON data (the suite's per-capture record, without the plan itself)."""
+        p = self.plan
+        best = min((a.cost for a in self.attempts), default=FAILED_COST)
+        return {
+            "success": self.success, "category": self.category, "message": self.message, "wall_s": self.wall_s,
+            "cost": p.cost if p else (best if math.isfinite(best) else FAILED_COST),
+            "attempts": len(self.attempts), "range_deg": math.degrees(p.range_rad) if p else None,
+            "start": p.family and _start_of(p.family) if p else None,
+            "peak_torque_nm": p.peak_torque_nm if p else None, "rollouts": sum(a.rollouts for a in self.attempts),
+            "momentum_axis_deg": self.momentum_axis_deg,
+            "hold": self.hold.to_json(), "tried": [dataclasses.asdict(a) for a in self.attempts],
+        }
+
+
+def _start_of(spec: dict) -> str:
+    return family_choices(spec)["start"]
+
+
+class _OutOfTime(Exception):
+    """The budget ran out inside an attempt."""
+
+
+def momentum_axis_angle(model: Model, state) -> float:
+    """The angle between the angular momentum and the locked system's major principal axis at capture, deg (0..90).
+
+    A uniaxial end needs the major axis along the momentum: the maneuver must turn the system's
+    principal frame by about this much relative to the momentum.
+    """
+    inertia, _ = K.locked_inertia(model, K.forward(model, state.theta))
+    p1 = quat_to_matrix(state.base_quat) @ principal_axes(inertia)[1][:, 0]
+    L = np.asarray(state.momentum[3:], float)
+    return math.degrees(math.acos(min(1.0, abs(float(p1 @ L)) / float(np.linalg.norm(L)))))
+
+
+def range_ladder(range_deg: float, max_range_deg: float, factors: tuple[float, ...]) -> list[float]:
+    """The ranges tried, deg: range_deg times each factor below the maximum, then the maximum (ascending, distinct)."""
+    out = sorted({round(range_deg * f, 9) for f in factors if range_deg * f < max_range_deg} | {float(max_range_deg)})
+    return [r for r in out if r >= range_deg] or [float(range_deg)]
+
+
+def _attempt(problem: PlanProblem, *, seed: int, max_iter: int, deadline: float, **restarts) -> Plan:
+    """One Gauss-Newton run over the given restart stages, stopped (``_OutOfTime``) at the deadline."""
+
+    def check_time(_it, _best, _evals):
+        if time.perf_counter() > deadline:
+            raise _OutOfTime
+
+    return plan(problem, method="gn", seed=seed, progress=check_time, **method_options("gn", max_iter=max_iter, **restarts))
+
+
+def _schedule(model, case, state, hold: HoldResult, ladder: list[float], options: CaptureOptions, torque_limit):
+    """The attempts, in order: (range deg, start, brake time or None, at the widest range with its full restarts).
+
+    First pass: every range of the ladder with the hold test's planning brake, and the other starts at the widest.
+    Then, for up to ``options.more_brakes`` slower brakes that also hold (checked here, as the hold test does),
+    the ladder again: on the suite's Case 2 captures a slower brake leaves the maneuver the torque it needs.
+    """
+    for r in ladder:
+        final = r == ladder[-1]
+        for start in options.starts if final else options.starts[:1]:
+            yield r, start, (hold.plan_brake_s if start == "brake" else None), final
+    if "brake" not in options.starts or not options.more_brakes:
+        return
+    sel = np.asarray(case.selected)
+    limit = np.asarray(case.joint_torque_limit, float)[sel] if isinstance(torque_limit, str) else torque_limit
+    found = 0
+    for tb in (t for t in BRAKE_TIMES if hold.plan_brake_s < t < case.duration):
+        tr = brake_trial(model, case, state, tb, limit=None if limit is None else np.broadcast_to(limit, sel.shape))
+        if not (tr.regular and tr.within_limit):
+            continue
+        found += 1
+        for r in ladder:
+            yield r, "brake", tb, False
+        if found >= options.more_brakes:
+            return
+
+
+def plan_capture(
+    model: Model,
+    case: Case,
+    *,
+    seed: int = 0,
+    options: CaptureOptions = CaptureOptions(),
+    torque_limit: str | float | np.ndarray | None = "case",
+    progress: Callable[[str], None] | None = None,
+) -> CaptureOutcome:
+    """Plan a capture (module docstring): hold test, then attempts over starts and ranges within the budget.
+
+    Args:
+        model: the physical model.
+        case: the capture.
+        seed: the planner's seed.
+        options: the search (``CaptureOptions``).
+        torque_limit: as ``PlanProblem``'s.
+        progress: optional callback with one line per step (hold test, attempt started, attempt ended).
+
+    Returns:
+        The CaptureOutcome (the plan, or the failure category with its one line).
+    """
+    options.validate()
+    say = progress or (lambda _line: None)
+    t0 = time.perf_counter()
+    deadline = t0 + options.budget_s
+    state = initial_state(model, case)
+    top = math.degrees(case.widest_range_rad)  # the case's: a plan made wider would not load with its case file
+    hold = hold_test(model, case, state, torque_limit=torque_limit)
+    angle = momentum_axis_angle(model, state)
+    say(hold.message)
+    attempts: list[Attempt] = []
+
+    def done(p, category, message):
+        return CaptureOutcome(p, category, message, hold, tuple(attempts), time.perf_counter() - t0, angle)
+
+    if not hold.holdable:
+        return done(None, hold.category, hold.message)
+    full = range_ladder(round(math.degrees(case.range_rad), 9), round(top, 9), options.range_factors)
+    ladder = [r for r in full if r >= options.skip_below * angle] or full[-1:]
+    if len(ladder) < len(full):
+        say(f"  momentum {angle:.0f} deg from the major axis: ranges below {options.skip_below * angle:.0f} deg skipped")
+    over_limit = None
+    goal = float(case.pso["goal"])
+    for r, start, tb, final in _schedule(model, case, state, hold, ladder, options, torque_limit):
+        family = case_family(model, case, state, start=start, start_term=tb, range_rad=math.radians(r))
+        problem = PlanProblem(model, case, dt=options.dt, state=state, family=family, torque_limit=torque_limit)
+        ts = time.perf_counter()
+        _, J = start_pool(problem, seed=seed, size=12, kind="local")
+        if not np.any(J < FAILED_COST):
+            attempts.append(Attempt(r, start, tb, FAILED_COST, "skipped: no regular start in the local pool", None,
+                                    time.perf_counter() - ts, problem.rollouts))
+            say(f"  {start} +-{r:g} deg: skipped (no regular start)")
+            continue
+        # first the gentle starts alone; a cost far above the goal says the range is short: widen it
+        stages = [dict(restarts=options.restarts, wide_restarts=0, global_restarts=0)]
+        wide = options.final_wide_restarts if final else options.wide_restarts
+        glob = options.final_global_restarts if final else options.global_restarts
+        if wide or glob:
+            stages.append(dict(restarts=0, wide_restarts=wide, global_restarts=glob))
+        for k, stage in enumerate(stages):
+            if k and not final and options.widen_above < attempts[-1].cost < FAILED_COST:
+                break  # (a singular gentle start says nothing about the range: the wide starts still run)
+            try:
+                p = _attempt(problem, seed=seed, max_iter=options.max_iter, deadline=deadline, **stage)
+            except _OutOfTime:
+                attempts.append(Attempt(r, start, tb, FAILED_COST, "out of time", None, time.perf_counter() - ts,
+                                        problem.rollouts))
+                return done(None, BUDGET, f"{BUDGET}: {options.budget_s:g} s spent after {len(attempts)} attempt(s) "
+                            f"up to +-{r:g} deg; best J = {min(a.cost for a in attempts):.2e}")
+            attempts.append(Attempt(r, start, tb, p.cost, p.status, p.peak_torque_nm, time.perf_counter() - ts,
+                                    problem.rollouts))
+            say(f"  {start} +-{r:g} deg: J = {p.cost:.2e} ({p.status}, {attempts[-1].wall_s:.1f} s)")
+            if p.cost < goal and p.feasible:
+                return done(p, "", f"planned: J = {p.cost:.2e} at +-{r:g} deg, {start} start"
+                            + (f" (brake {tb:g} s)" if tb else "") + f", peak torque {p.peak_torque_nm:.0f} N m")
+            if p.cost < goal and p.status == Status.INFEASIBLE.value:
+                over_limit = p
+                break
+            if time.perf_counter() > deadline:
+                return done(None, BUDGET, f"{BUDGET}: {options.budget_s:g} s spent after {len(attempts)} attempt(s) "
+                            f"up to +-{r:g} deg; best J = {min(a.cost for a in attempts):.2e}")
+    if over_limit is not None:
+        return done(None, TORQUE, f"{TORQUE}: the goal is reached only above the limit (peak "
+                    f"{over_limit.peak_torque_nm:.0f} N m, at +-{math.degrees(over_limit.range_rad):g} deg)")
+    best = min((a.cost for a in attempts), default=FAILED_COST)
+    return done(None, UNREACHABLE, f"{UNREACHABLE}: best J = {best:.2e} after {len(attempts)} attempt(s) up to "
+                f"+-{top:g} deg")
