@@ -286,7 +286,8 @@ def plan_capture(
             attempts.append(Attempt(r, start, tb, p.cost, p.status, p.peak_torque_nm, time.perf_counter() - ts,
                                     problem.rollouts))
             say(f"  {start} +-{r:g} deg: J = {p.cost:.2e} ({p.status}, {attempts[-1].wall_s:.1f} s)")
-            if p.cost < goal and p.feasible:
+            if p.cost < goal and p.feasible:  # the plan file records the whole search's time and rollouts
+                p = dataclasses.replace(p, wall_s=time.perf_counter() - t0, rollouts=sum(a.rollouts for a in attempts))
                 return done(p, "", f"planned: J = {p.cost:.2e} at +-{r:g} deg, {start} start"
                             + (f" (brake {tb:g} s)" if tb else "") + f", peak torque {p.peak_torque_nm:.0f} N m")
             if p.cost < goal and p.status == Status.INFEASIBLE.value:
