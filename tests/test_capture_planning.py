@@ -225,3 +225,15 @@ def test_the_start_phase_follows_the_plan(model):
     assert setup(case, late, model=model).options.start_control_s == pytest.approx(3.2 + START_MARGIN_S)
     off = TrackOptions(start_follows_plan=False)
     assert setup(case, late, model=model, options=off).options.start_control_s == off.start_control_s
+
+
+def test_a_plan_through_ill_conditioned_configurations_is_refused(model):
+    """Capture 6 of Case 1 (seed 0) plans at 15 deg staying above 0.1; asked for more, the search refuses the plan."""
+    case = capture_case(draw_one(0, "case1", 6))
+    case = dataclasses.replace(case, max_range_rad=case.range_rad)
+    quick = dict(max_iter=20, restarts=1, wide_restarts=0, final_wide_restarts=0, final_global_restarts=0, more_brakes=0)
+    out = CP.plan_capture(model, case, options=CP.CaptureOptions(**quick))
+    assert out.success and CP.plan_conditioning(PlanProblem.for_plan(model, case, out.plan), out.plan.x) > 0.1
+    strict = CP.plan_capture(model, case, options=CP.CaptureOptions(min_sigma_ratio=0.5, **quick))
+    assert not strict.success and strict.category == CP.UNREACHABLE and "ill-conditioned" in strict.message
+    assert strict.attempts[0].status.startswith("ill-conditioned")

@@ -14,7 +14,8 @@
    reaches the goal within the torque limit is the result: the smallest range that reaches the goal.
 3. **Failure categories** (``FAILURE_CATEGORIES``), one line each: ``singular at capture`` and
    ``torque limit`` (from the hold test, or: a plan reached the goal only above the torque limit),
-   ``unreachable within the maximum range`` (every attempt ended above the goal),
+   ``unreachable within the maximum range`` (every attempt ended above the goal, or reached it only through
+   ill-conditioned configurations: ``CaptureOptions.min_sigma_ratio``),
    ``time budget`` (``CaptureOptions.budget_s`` ran out first).
 
 The order of the starts and the ladder were chosen by measurement on the capture suite
@@ -38,11 +39,11 @@ from mjdetumble.model.params import Model
 from mjdetumble.model.rotations import quat_to_matrix
 from mjdetumble.planning.cost import FAILED_COST
 from mjdetumble.planning.family import case_family, family_choices
-from mjdetumble.planning.hold import BRAKE_TIMES, SINGULAR, TORQUE, HoldResult, brake_trial, hold_test
+from mjdetumble.planning.hold import BRAKE_TIMES, SINGULAR, TORQUE, HoldResult, brake_trial, hold_test, sigma_ratios
 from mjdetumble.planning.optimizers import Status, method_options
 from mjdetumble.planning.optimizers.restarts import start_pool
 from mjdetumble.planning.plan_file import Plan
-from mjdetumble.planning.problem import PlanProblem, plan
+from mjdetumble.planning.problem import PlanProblem, plan, planned_motion
 
 BUDGET_MAX_S = 3600.0  # (Seconds) the largest search budget: an hour per capture is a unit typo, not a search
 UNREACHABLE = "unreachable within the maximum range"
@@ -65,6 +66,11 @@ class CaptureOptions:
         skip_below: ranges below this share of the capture's momentum-to-major-axis angle
             (``momentum_axis_angle``) are not tried: the issue's measurement at +-15 deg (every success at an
             angle <= 15 deg, every failure >= 31 deg) and the suite's (docs/planning.md, "Captures").
+        min_sigma_ratio: a plan whose remaining joints' closure block falls below this conditioning anywhere
+            (``plan_conditioning``) is refused and the search goes on (0: no check). Measured on the suite
+            (docs/planning.md, "Captures"): a plan at 5.2e-3 went unstable in MuJoCo; one at 1.5e-2 tracked to a
+            final transverse fraction of 7.8e-7 (but 1.3e-4 deg/s of tracking error); with 0.02 seed 0 lost
+            that capture (28 of 32 planned). The paper's cases start at 0.12 and 0.040.
         more_brakes: after the first pass, slower brakes that hold to try the ladder with again (``_schedule``).
         widen_above: below the widest range, a gentle start that ends above this J goes to the next range at once
             (J 0.1-0.8 on the suite's range-limited captures; plans that converge pass 1e-2 within a few iterations).
@@ -83,6 +89,7 @@ class CaptureOptions:
     widen_above: float = 0.5
     skip_below: float = 0.5
     more_brakes: int = 2
+    min_sigma_ratio: float = 0.01
     dt: float = 0.5
 
     def validate(self) -> None:
@@ -156,6 +163,12 @@ def _start_of(spec: dict) -> str:
 
 class _OutOfTime(Exception):
     """The budget ran out inside an attempt."""
+
+
+def plan_conditioning(problem: PlanProblem, x: np.ndarray, *, dt: float = 0.1) -> float:
+    """The smallest sigma_min / sigma_max of the remaining joints' closure block along a plan (first-order, step dt)."""
+    motion = planned_motion(problem, x, dt=dt)
+    return float(sigma_ratios(problem.model, motion.theta, problem.case.remaining).min())
 
 
 def momentum_axis_angle(model: Model, state) -> float:
@@ -255,7 +268,7 @@ def plan_capture(
     ladder = [r for r in full if r >= options.skip_below * angle] or full[-1:]
     if len(ladder) < len(full):
         say(f"  momentum {angle:.0f} deg from the major axis: ranges below {options.skip_below * angle:.0f} deg skipped")
-    over_limit = None
+    over_limit = ill = None
     goal = float(case.pso["goal"])
     for r, start, tb, final in _schedule(model, case, state, hold, ladder, options, torque_limit):
         family = case_family(model, case, state, start=start, start_term=tb, range_rad=math.radians(r))
@@ -286,6 +299,13 @@ def plan_capture(
             attempts.append(Attempt(r, start, tb, p.cost, p.status, p.peak_torque_nm, time.perf_counter() - ts,
                                     problem.rollouts))
             say(f"  {start} +-{r:g} deg: J = {p.cost:.2e} ({p.status}, {attempts[-1].wall_s:.1f} s)")
+            if p.cost < goal and p.feasible and options.min_sigma_ratio > 0:
+                ratio = plan_conditioning(problem, p.x)
+                if ratio < options.min_sigma_ratio:  # the chain passes too close to a singular configuration
+                    attempts[-1] = dataclasses.replace(attempts[-1], status=f"ill-conditioned: sigma ratio {ratio:.1e}")
+                    ill = ratio if ill is None else max(ill, ratio)
+                    say(f"  ... refused: the closure block's conditioning falls to {ratio:.1e} < {options.min_sigma_ratio:g}")
+                    continue
             if p.cost < goal and p.feasible:  # the plan file records the whole search's time and rollouts
                 p = dataclasses.replace(p, wall_s=time.perf_counter() - t0, rollouts=sum(a.rollouts for a in attempts))
                 return done(p, "", f"planned: J = {p.cost:.2e} at +-{r:g} deg, {start} start"
@@ -300,5 +320,9 @@ def plan_capture(
         return done(None, TORQUE, f"{TORQUE}: the goal is reached only above the limit (peak "
                     f"{over_limit.peak_torque_nm:.0f} N m, at +-{math.degrees(over_limit.range_rad):g} deg)")
     best = min((a.cost for a in attempts), default=FAILED_COST)
+    if ill is not None and best < goal:
+        return done(None, UNREACHABLE, f"{UNREACHABLE}: the goal is reached only through ill-conditioned configurations "
+                    f"(closure block sigma ratio {ill:.1e} at best < {options.min_sigma_ratio:g}) after {len(attempts)} "
+                    f"attempt(s) up to +-{top:g} deg")
     return done(None, UNREACHABLE, f"{UNREACHABLE}: best J = {best:.2e} after {len(attempts)} attempt(s) up to "
                 f"+-{top:g} deg")

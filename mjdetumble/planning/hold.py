@@ -103,7 +103,7 @@ def hold_x(family: JointTrajectories) -> np.ndarray:
     return np.concatenate([np.zeros(N_VARS - family.n_joints), np.asarray(family.a0, float)])
 
 
-def _sigma_ratios(model: Model, theta: np.ndarray, rest: np.ndarray) -> np.ndarray:
+def sigma_ratios(model: Model, theta: np.ndarray, rest: np.ndarray) -> np.ndarray:
     """(n,) sigma_min / sigma_max of the remaining joints' closure block at joint angles (n, 14)."""
     G = K.closure_jacobian(K.forward(model, theta))
     s = np.linalg.svd(G[..., rest], compute_uv=False)
@@ -121,7 +121,7 @@ def brake_trial(model: Model, case: Case, state: InitialState, brake_s: float, *
     res = rollout(model, state, sel, fam, x, dt=HOLD_DT, record=True)
     if not res.ok[0]:
         return BrakeTrial(brake_s, False, 0.0, float("nan"), False, f"the chain turns singular ({res.reason[0]})")
-    ratio = float(_sigma_ratios(model, res.theta[0], case.remaining).min())
+    ratio = float(sigma_ratios(model, res.theta[0], case.remaining).min())
     if ratio < SIGMA_RATIO_MIN:
         return BrakeTrial(brake_s, False, ratio, float("nan"), False,
                           f"the closure block's conditioning falls to {ratio:.1e} < {SIGMA_RATIO_MIN:g}")
