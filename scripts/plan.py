@@ -23,17 +23,15 @@ import argparse
 import sys
 
 from mjdetumble.model.cases import add_case_arguments
-from mjdetumble.planning.capture import BUDGET_MAX_S, CaptureOptions
+from mjdetumble.planning.capture import CaptureOptions
 from mjdetumble.planning.optimizers import METHODS
-from mjdetumble.studies.jobs.plan import coarse_dt_flag, run, torque_limit_flag
+from mjdetumble.studies.jobs.plan import budget_flag, coarse_dt_flag, run, torque_limit_flag
 from mjdetumble.studies.jobs.run_checks import parse_given, refuse_given
 from mjdetumble.util import flags
 from mjdetumble.util.outputs import run_main
 
 _GN_ONLY = ("restarts", "wide_restarts", "global_restarts", "coarse_dt")
 
-
-budget_flag = flags.number(low=0, high=BUDGET_MAX_S, low_open=True)  # s
 
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

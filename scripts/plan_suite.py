@@ -24,12 +24,12 @@ import argparse
 import sys
 
 from mjdetumble.model.cases import packaged_cases
-from mjdetumble.planning.capture import BUDGET_MAX_S, CaptureOptions
+from mjdetumble.planning.capture import CaptureOptions
+from mjdetumble.studies.jobs.plan import budget_flag
 from mjdetumble.studies.jobs.plan_suite import run
 from mjdetumble.util import flags
 from mjdetumble.util.outputs import run_main
 
-budget_flag = flags.number(low=0, high=BUDGET_MAX_S, low_open=True)  # s
 
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

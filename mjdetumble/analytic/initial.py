@@ -82,8 +82,7 @@ def initial_state(model: Model, case: Case, *, tol: float = 1e-12) -> InitialSta
             "change 'remaining_guess' or the selected angles"
         ) from None
     fr = K.forward(model, theta)
-    G = K.closure_jacobian(fr)
-    s = np.linalg.svd(G[:, case.remaining], compute_uv=False)
+    s = K.closure_block_singular_values(fr, case.remaining)
     if s[-1] < SIGMA_RATIO_MIN * s[0]:
         raise CaseError(
             f"case {case.name!r}: the selected joints {case.selected_names} are not independent enough "

@@ -210,6 +210,14 @@ def closure_jacobian(fr: Frames) -> np.ndarray:
     return np.swapaxes(np.concatenate([lin, k], -1) * CLOSURE_SIGN, -1, -2)
 
 
+def closure_block_singular_values(fr: Frames, joints: np.ndarray) -> np.ndarray:
+    """(..., 6) singular values, largest first, of the closure Jacobian's columns ``joints``.
+
+    For the remaining joints, sigma_min / sigma_max says how well they can follow the selected ones.
+    """
+    return np.linalg.svd(closure_jacobian(fr)[..., joints], compute_uv=False)
+
+
 def body_jacobians(fr: Frames) -> np.ndarray:
     """Jacobians of every body's CM twist w.r.t. the 20 quasi-velocities.
 

@@ -44,6 +44,7 @@ from mjdetumble.planning.optimizers import Status, method_options
 from mjdetumble.planning.optimizers.restarts import start_pool
 from mjdetumble.planning.plan_file import Plan
 from mjdetumble.planning.problem import PlanProblem, plan, planned_motion
+from mjdetumble.planning.torque import selected_limit
 
 BUDGET_MAX_S = 3600.0  # (Seconds) the largest search budget: an hour per capture is a unit typo, not a search
 UNREACHABLE = "unreachable within the maximum range"
@@ -150,15 +151,11 @@ class CaptureOutcome:
             "success": self.success, "category": self.category, "message": self.message, "wall_s": self.wall_s,
             "cost": p.cost if p else (best if math.isfinite(best) else FAILED_COST),
             "attempts": len(self.attempts), "range_deg": math.degrees(p.range_rad) if p else None,
-            "start": p.family and _start_of(p.family) if p else None,
+            "start": family_choices(p.family)["start"] if p and p.family else None,
             "peak_torque_nm": p.peak_torque_nm if p else None, "rollouts": sum(a.rollouts for a in self.attempts),
             "momentum_axis_deg": self.momentum_axis_deg,
             "hold": self.hold.to_json(), "tried": [dataclasses.asdict(a) for a in self.attempts],
         }
-
-
-def _start_of(spec: dict) -> str:
-    return family_choices(spec)["start"]
 
 
 class _OutOfTime(Exception):
@@ -212,11 +209,11 @@ def _schedule(model, case, state, hold: HoldResult, ladder: list[float], options
             yield r, start, (hold.plan_brake_s if start == "brake" else None), final
     if "brake" not in options.starts or not options.more_brakes:
         return
-    sel = np.asarray(case.selected)
-    limit = np.asarray(case.joint_torque_limit, float)[sel] if isinstance(torque_limit, str) else torque_limit
+    limit = selected_limit(case, torque_limit)
+    tried = {t.brake_s: t for t in hold.trials}  # the hold test's trials are not rolled out again
     found = 0
     for tb in (t for t in BRAKE_TIMES if hold.plan_brake_s < t < case.duration):
-        tr = brake_trial(model, case, state, tb, limit=None if limit is None else np.broadcast_to(limit, sel.shape))
+        tr = tried.get(tb) or brake_trial(model, case, state, tb, limit=limit)
         if not (tr.regular and tr.within_limit):
             continue
         found += 1
@@ -262,6 +259,10 @@ def plan_capture(
     def done(p, category, message):
         return CaptureOutcome(p, category, message, hold, tuple(attempts), time.perf_counter() - t0, angle)
 
+    def out_of_time(r):
+        return done(None, BUDGET, f"{BUDGET}: {options.budget_s:g} s spent after {len(attempts)} attempt(s) "
+                    f"up to +-{r:g} deg; best J = {min(a.cost for a in attempts):.2e}")
+
     if not hold.holdable:
         return done(None, hold.category, hold.message)
     full = range_ladder(round(math.degrees(case.range_rad), 9), round(top, 9), options.range_factors)
@@ -294,8 +295,7 @@ def plan_capture(
             except _OutOfTime:
                 attempts.append(Attempt(r, start, tb, FAILED_COST, "out of time", None, time.perf_counter() - ts,
                                         problem.rollouts))
-                return done(None, BUDGET, f"{BUDGET}: {options.budget_s:g} s spent after {len(attempts)} attempt(s) "
-                            f"up to +-{r:g} deg; best J = {min(a.cost for a in attempts):.2e}")
+                return out_of_time(r)
             attempts.append(Attempt(r, start, tb, p.cost, p.status, p.peak_torque_nm, time.perf_counter() - ts,
                                     problem.rollouts))
             say(f"  {start} +-{r:g} deg: J = {p.cost:.2e} ({p.status}, {attempts[-1].wall_s:.1f} s)")
@@ -314,8 +314,7 @@ def plan_capture(
                 over_limit = p
                 break
             if time.perf_counter() > deadline:
-                return done(None, BUDGET, f"{BUDGET}: {options.budget_s:g} s spent after {len(attempts)} attempt(s) "
-                            f"up to +-{r:g} deg; best J = {min(a.cost for a in attempts):.2e}")
+                return out_of_time(r)
     if over_limit is not None:
         return done(None, TORQUE, f"{TORQUE}: the goal is reached only above the limit (peak "
                     f"{over_limit.peak_torque_nm:.0f} N m, at +-{math.degrees(over_limit.range_rad):g} deg)")

@@ -32,7 +32,7 @@ from mjdetumble.analytic.rollout import rollout
 from mjdetumble.model.cases import Case
 from mjdetumble.model.params import Model
 from mjdetumble.planning.family import natural_acceleration
-from mjdetumble.planning.torque import torques_along
+from mjdetumble.planning.torque import selected_limit, torques_along
 from mjdetumble.planning.trajectory import N_VARS, JointTrajectories
 
 # (Seconds) brake times tried, fastest first [choice]: on the suite the fastest that holds is 1-4 s; the longer
@@ -105,8 +105,7 @@ def hold_x(family: JointTrajectories) -> np.ndarray:
 
 def sigma_ratios(model: Model, theta: np.ndarray, rest: np.ndarray) -> np.ndarray:
     """(n,) sigma_min / sigma_max of the remaining joints' closure block at joint angles (n, 14)."""
-    G = K.closure_jacobian(K.forward(model, theta))
-    s = np.linalg.svd(G[..., rest], compute_uv=False)
+    s = K.closure_block_singular_values(K.forward(model, theta), rest)
     return s[..., -1] / s[..., 0]
 
 
@@ -153,11 +152,7 @@ def hold_test(
         The HoldResult (one line in ``message``; ``category`` names the failure).
     """
     state = initial_state(model, case) if state is None else state
-    sel = np.asarray(case.selected)
-    if isinstance(torque_limit, str):
-        limit = np.asarray(case.joint_torque_limit, float)[sel]
-    else:
-        limit = None if torque_limit is None else np.broadcast_to(np.asarray(torque_limit, float), sel.shape)
+    limit = selected_limit(case, torque_limit)
     trials = []
     for tb in (t for t in brake_times if t < case.duration):
         trials.append(brake_trial(model, case, state, float(tb), limit=limit))

@@ -44,7 +44,7 @@ from mjdetumble.planning.plan_file import (
     shipped_plan_path,
 )
 from mjdetumble.planning.seed_study import SEED_STUDY_FORMAT, seed_study
-from mjdetumble.planning.torque import hinge_rows, torques_of
+from mjdetumble.planning.torque import hinge_rows, selected_limit, torques_of
 from mjdetumble.planning.trajectory import N_VARS, JointTrajectories
 
 __all__ = [
@@ -106,13 +106,7 @@ class PlanProblem:
         self.dt = float(dt)
         self.state: InitialState = initial_state(model, case) if state is None else state
         self.family = family if family is not None else case_family(model, case, self.state)
-        sel = np.asarray(case.selected)
-        if isinstance(torque_limit, str):
-            if torque_limit != "case":
-                raise ValueError(f"torque_limit must be 'case', a number, 8 numbers or None, got {torque_limit!r}")
-            lim = getattr(case, "joint_torque_limit", None)
-            torque_limit = None if lim is None else np.asarray(lim, float)[sel]
-        self.torque_limit = None if torque_limit is None else np.broadcast_to(np.asarray(torque_limit, float), sel.shape).copy()
+        self.torque_limit = selected_limit(case, torque_limit)
         self.torque_target: np.ndarray | None = None
         self.lower = np.concatenate([np.full(16, -_A67_BOUND), np.full(8, -_PF_BOUND)])
         self.upper = -self.lower

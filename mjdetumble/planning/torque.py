@@ -73,6 +73,23 @@ class TorqueProfile:
         return np.abs(self.u).max(0)
 
 
+def selected_limit(case, torque_limit) -> np.ndarray | None:
+    """(8,) joint-torque limits of a case's selected joints, N m, or None (unlimited), from a planner's argument.
+
+    ``torque_limit``: ``"case"`` (the case's ``[limits]``), a number, (8,) numbers in case order, or None.
+
+    Raises:
+        ValueError: another string.
+    """
+    sel = np.asarray(case.selected)
+    if isinstance(torque_limit, str):
+        if torque_limit != "case":
+            raise ValueError(f"torque_limit must be 'case', a number, 8 numbers or None, got {torque_limit!r}")
+        lim = getattr(case, "joint_torque_limit", None)
+        torque_limit = None if lim is None else np.asarray(lim, float)[sel]
+    return None if torque_limit is None else np.broadcast_to(np.asarray(torque_limit, float), sel.shape).copy()
+
+
 def predicted_torques(problem, X: np.ndarray, *, dt: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Torques of plans X (B, 24) at the step times of their rollout at step ``dt`` (default: the problem's).
 
@@ -126,7 +143,7 @@ def transient_end(profile: TorqueProfile, fine_window: float = 0.0) -> float:
     The later of a brake's window (``fine_window``: the family's brake time) and the last time at which
     some joint's torque rate |du/dt| exceeds both TRANSIENT_SHARE of the plan's largest rate and
     TRANSIENT_RATE, on the profile's grid. On the 0.05 s check grid: Case 1's shipped plan none (its
-    largest rate is 15 N m/s), Case 2's 1.1 s (its start ramp, 2,400 N m/s). The tracker's fast start
+    largest rate is 15 N m/s), Case 2's 0.1 s (its start ramp, 2,400 N m/s). The tracker's fast start
     phase covers it (``studies.tracking.runner``).
     """
     if profile.t.size < 2:

@@ -29,8 +29,7 @@ def initial_states(folder: str | Path) -> Path:
     for name in packaged_cases():
         case = load_case(name)
         st = initial_state(model, case)
-        G = K.closure_jacobian(K.forward(model, st.theta))
-        s = np.linalg.svd(G[:, case.remaining], compute_uv=False)
+        s = K.closure_block_singular_values(K.forward(model, st.theta), case.remaining)
         doc["cases"][name] = {
             "case_digest": case.digest,
             "selected": case.selected_names,

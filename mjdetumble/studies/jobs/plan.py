@@ -93,7 +93,7 @@ def run(
             range_deg=range_deg, figures=figures, no_figures=no_figures, start=start, start_term=start_term,
             torque_limit=torque_limit,
         )
-        check_value("--budget", budget, flags.number(low=0, high=BUDGET_MAX_S, low_open=True))
+        check_value("--budget", budget, budget_flag)
     except (CaseError, PlanError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -212,6 +212,7 @@ def coarse_dt_flag(text: str):
     return text if text == "auto" else float(text)
 
 
+budget_flag = flags.number(low=0, high=BUDGET_MAX_S, low_open=True)  # s; an auto start's search time
 torque_limit_flag = flags.number(low=0, high=1e6)  # N m; 0: unlimited; the case schema's largest limit
 
 

@@ -9,8 +9,9 @@ from pathlib import Path
 from mjdetumble.analytic.initial import initial_state
 from mjdetumble.model.cases import CaseError, packaged_cases
 from mjdetumble.model.params import load_model
-from mjdetumble.planning.capture import BUDGET_MAX_S, CaptureOptions
+from mjdetumble.planning.capture import CaptureOptions
 from mjdetumble.studies.capture_suite import SUITE_FORMAT, run_suite
+from mjdetumble.studies.jobs.plan import budget_flag
 from mjdetumble.studies.jobs.run_checks import InputError, check_value
 from mjdetumble.studies.robustness.draws import RobustnessError
 from mjdetumble.studies.robustness.runner import Runner
@@ -63,7 +64,7 @@ def run(*, seed: int = 0, n: int = 48, cases: tuple[str, ...] = ("case1", "case2
         seed = check_value("--seed", seed, flags.seed)
         n = check_value("--n", n, flags.positive_int)
         track = check_value("--track", track, flags.nonnegative_int)
-        budget = check_value("--budget", budget, flags.number(low=0, high=BUDGET_MAX_S, low_open=True))
+        budget = check_value("--budget", budget, budget_flag)
         if workers is not None:
             workers = check_value("--workers", workers, flags.positive_int)
         cases = tuple(cases)
