@@ -6,12 +6,17 @@
 1. **Hold test** (``planning.hold``): a capture that no brake holds is refused at once, in the category
    the test found (``singular at capture`` or ``torque limit``): no trajectory can begin without
    taking the capture's rates out of the joints.
-2. **Attempts**, cheapest first: for each range of the ladder (the case's ``range_deg``, then multiples
-   of it up to the maximum range, ``CaptureOptions.range_factors``), each start of
-   ``CaptureOptions.starts`` (the brake family at the hold test's brake time, then the natural start):
-   a quick screen (the local start pool: if none of its trajectories stays regular, the attempt is
-   skipped), then Gauss-Newton with a few restarts (more at the widest range). The first plan that
-   reaches the goal within the torque limit is the result: the smallest range that reaches the goal.
+2. **Attempts**, cheapest first, in blocks: the first block has, for each range of the ladder (the case's
+   ``range_deg``, then multiples of it up to the maximum range, ``CaptureOptions.range_factors``), the brake
+   family at the hold test's brake time, and at the widest range the natural start too; later blocks retry
+   the ladder with slower brakes that also hold (slowest first). Each block runs in two passes: first every
+   point's quick screen (the local start pool: if none of its trajectories stays regular, the point is
+   skipped) and Gauss-Newton from the gentle starts; then, where the gentle starts came within
+   ``widen_above`` of the goal (and always at the widest range), Gauss-Newton from the wide starts. The
+   first plan that reaches the goal within the torque limit is the result: the smallest range reached by
+   the cheapest pass that reaches it (a wider range found by gentle starts wins over a narrower one that
+   only the wide starts would reach: on the capture suite that halves the plan time of Case 1's
+   range-limited captures, docs/planning.md, "Captures").
 3. **Failure categories** (``FAILURE_CATEGORIES``), one line each: ``singular at capture`` and
    ``torque limit`` (from the hold test, or: a plan reached the goal only above the torque limit),
    ``unreachable within the maximum range`` (every attempt ended above the goal, or reached it only through
@@ -196,29 +201,33 @@ def _attempt(problem: PlanProblem, *, seed: int, max_iter: int, deadline: float,
     return plan(problem, method="gn", seed=seed, progress=check_time, **method_options("gn", max_iter=max_iter, **restarts))
 
 
-def _schedule(model, case, state, hold: HoldResult, ladder: list[float], options: CaptureOptions, torque_limit):
-    """The attempts, in order: (range deg, start, brake time or None, at the widest range with its full restarts).
+def _blocks(model, case, state, hold: HoldResult, ladder: list[float], options: CaptureOptions, torque_limit):
+    """The attempt points, in blocks: each a list of (range deg, start, brake time or None, at the widest range).
 
-    First pass: every range of the ladder with the hold test's planning brake, and the other starts at the widest.
-    Then, for up to ``options.more_brakes`` slower brakes that also hold (checked here, as the hold test does),
-    the ladder again: on the suite's Case 2 captures a slower brake leaves the maneuver the torque it needs.
+    The first block: every range of the ladder with the hold test's planning brake, and the other starts at the
+    widest. Then, for up to ``options.more_brakes`` slower brakes that also hold (checked here, as the hold test
+    does), slowest first, the ladder again: on the suite's Case 2 captures a slower brake leaves the maneuver the
+    torque it needs (seed 0: the 12 s brake planned captures 2 and 6 after faster ones stalled).
+    Blocks are generated lazily (a slower brake's trial is rolled out only if the search gets that far).
     """
+    first = []
     for r in ladder:
         final = r == ladder[-1]
         for start in options.starts if final else options.starts[:1]:
-            yield r, start, (hold.plan_brake_s if start == "brake" else None), final
+            first.append((r, start, (hold.plan_brake_s if start == "brake" else None), final))
+    yield first
     if "brake" not in options.starts or not options.more_brakes:
         return
     limit = selected_limit(case, torque_limit)
     tried = {t.brake_s: t for t in hold.trials}  # the hold test's trials are not rolled out again
     found = 0
-    for tb in (t for t in BRAKE_TIMES if hold.plan_brake_s < t < case.duration):
+    # slowest first: the first block had the fastest gentle brake; the slowest leaves the maneuver the most torque
+    for tb in sorted((t for t in BRAKE_TIMES if hold.plan_brake_s < t < case.duration), reverse=True):
         tr = tried.get(tb) or brake_trial(model, case, state, tb, limit=limit)
         if not (tr.regular and tr.within_limit):
             continue
         found += 1
-        for r in ladder:
-            yield r, "brake", tb, False
+        yield [(r, "brake", tb, False) for r in ladder]
         if found >= options.more_brakes:
             return
 
@@ -271,50 +280,66 @@ def plan_capture(
         say(f"  momentum {angle:.0f} deg from the major axis: ranges below {options.skip_below * angle:.0f} deg skipped")
     over_limit = ill = None
     goal = float(case.pso["goal"])
-    for r, start, tb, final in _schedule(model, case, state, hold, ladder, options, torque_limit):
-        family = case_family(model, case, state, start=start, start_term=tb, range_rad=math.radians(r))
-        problem = PlanProblem(model, case, dt=options.dt, state=state, family=family, torque_limit=torque_limit)
-        ts = time.perf_counter()
-        _, J = start_pool(problem, seed=seed, size=12, kind="local")
-        if not np.any(J < FAILED_COST):
-            attempts.append(Attempt(r, start, tb, FAILED_COST, "skipped: no regular start in the local pool", None,
-                                    time.perf_counter() - ts, problem.rollouts))
-            say(f"  {start} +-{r:g} deg: skipped (no regular start)")
-            continue
-        # first the gentle starts alone; a cost far above the goal says the range is short: widen it
-        stages = [dict(restarts=options.restarts, wide_restarts=0, global_restarts=0)]
+
+    def stages(final: bool) -> list[dict]:
+        """The restart stages of one point: the gentle starts alone, then the wide (and uniform) ones."""
+        out = [dict(restarts=options.restarts, wide_restarts=0, global_restarts=0)]
         wide = options.final_wide_restarts if final else options.wide_restarts
         glob = options.final_global_restarts if final else options.global_restarts
-        if wide or glob:
-            stages.append(dict(restarts=0, wide_restarts=wide, global_restarts=glob))
-        for k, stage in enumerate(stages):
-            if k and not final and options.widen_above < attempts[-1].cost < FAILED_COST:
-                break  # (a singular gentle start says nothing about the range: the wide starts still run)
-            try:
-                p = _attempt(problem, seed=seed, max_iter=options.max_iter, deadline=deadline, **stage)
-            except _OutOfTime:
-                attempts.append(Attempt(r, start, tb, FAILED_COST, "out of time", None, time.perf_counter() - ts,
-                                        problem.rollouts))
-                return out_of_time(r)
-            attempts.append(Attempt(r, start, tb, p.cost, p.status, p.peak_torque_nm, time.perf_counter() - ts,
-                                    problem.rollouts))
-            say(f"  {start} +-{r:g} deg: J = {p.cost:.2e} ({p.status}, {attempts[-1].wall_s:.1f} s)")
-            if p.cost < goal and p.feasible and options.min_sigma_ratio > 0:
-                ratio = plan_conditioning(problem, p.x)
-                if ratio < options.min_sigma_ratio:  # the chain passes too close to a singular configuration
-                    attempts[-1] = dataclasses.replace(attempts[-1], status=f"ill-conditioned: sigma ratio {ratio:.1e}")
-                    ill = ratio if ill is None else max(ill, ratio)
-                    say(f"  ... refused: the closure block's conditioning falls to {ratio:.1e} < {options.min_sigma_ratio:g}")
-                    continue
-            if p.cost < goal and p.feasible:  # the plan file records the whole search's time and rollouts
-                p = dataclasses.replace(p, wall_s=time.perf_counter() - t0, rollouts=sum(a.rollouts for a in attempts))
-                return done(p, "", f"planned: J = {p.cost:.2e} at +-{r:g} deg, {start} start"
-                            + (f" (brake {tb:g} s)" if tb else "") + f", peak torque {p.peak_torque_nm:.0f} N m")
-            if p.cost < goal and p.status == Status.INFEASIBLE.value:
-                over_limit = p
-                break
-            if time.perf_counter() > deadline:
-                return out_of_time(r)
+        return out + ([dict(restarts=0, wide_restarts=wide, global_restarts=glob)] if wide or glob else [])
+
+    for block in _blocks(model, case, state, hold, ladder, options, torque_limit):
+        # two passes over the block: every point's gentle starts first (cheap, and they find most plans), then the
+        # wide starts where the gentle ones came close enough (or at the widest range)
+        problems: dict[tuple, PlanProblem] = {}
+        for k in range(2):
+            for point in block:
+                r, start, tb, final = point
+                if k == 0:
+                    family = case_family(model, case, state, start=start, start_term=tb, range_rad=math.radians(r))
+                    problem = PlanProblem(model, case, dt=options.dt, state=state, family=family, torque_limit=torque_limit)
+                    ts = time.perf_counter()
+                    _, J = start_pool(problem, seed=seed, size=12, kind="local")
+                    if not np.any(J < FAILED_COST):
+                        attempts.append(Attempt(r, start, tb, FAILED_COST, "skipped: no regular start in the local pool",
+                                                None, time.perf_counter() - ts, problem.rollouts))
+                        say(f"  {start} +-{r:g} deg: skipped (no regular start)")
+                        continue
+                    problems[point] = problem
+                else:
+                    if point not in problems or len(stages(final)) < 2:
+                        continue
+                    problem, ts = problems[point], time.perf_counter()
+                    gentle = next(a for a in reversed(attempts) if (a.range_deg, a.start, a.start_term_s) == (r, start, tb))
+                    if not final and options.widen_above < gentle.cost < FAILED_COST:
+                        continue  # far above the goal: the range is short (a singular gentle start says nothing)
+                rollouts0 = problem.rollouts
+                try:
+                    p = _attempt(problem, seed=seed, max_iter=options.max_iter, deadline=deadline, **stages(final)[k])
+                except _OutOfTime:
+                    attempts.append(Attempt(r, start, tb, FAILED_COST, "out of time", None, time.perf_counter() - ts,
+                                            problem.rollouts - (rollouts0 if k else 0)))
+                    return out_of_time(r)
+                attempts.append(Attempt(r, start, tb, p.cost, p.status, p.peak_torque_nm, time.perf_counter() - ts,
+                                        problem.rollouts - (rollouts0 if k else 0)))
+                say(f"  {start} +-{r:g} deg{' (wide starts)' if k else ''}: J = {p.cost:.2e} ({p.status}, "
+                    f"{attempts[-1].wall_s:.1f} s)")
+                if p.cost < goal and p.feasible and options.min_sigma_ratio > 0:
+                    ratio = plan_conditioning(problem, p.x)
+                    if ratio < options.min_sigma_ratio:  # the chain passes too close to a singular configuration
+                        attempts[-1] = dataclasses.replace(attempts[-1], status=f"ill-conditioned: sigma ratio {ratio:.1e}")
+                        ill = ratio if ill is None else max(ill, ratio)
+                        say(f"  ... refused: the closure block's conditioning falls to {ratio:.1e} < {options.min_sigma_ratio:g}")
+                        continue
+                if p.cost < goal and p.feasible:  # the plan file records the whole search's time and rollouts
+                    p = dataclasses.replace(p, wall_s=time.perf_counter() - t0, rollouts=sum(a.rollouts for a in attempts))
+                    return done(p, "", f"planned: J = {p.cost:.2e} at +-{r:g} deg, {start} start"
+                                + (f" (brake {tb:g} s)" if tb else "") + f", peak torque {p.peak_torque_nm:.0f} N m")
+                if p.cost < goal and p.status == Status.INFEASIBLE.value:
+                    over_limit = p
+                    problems.pop(point, None)  # reached only above the limit: no wide starts here
+                if time.perf_counter() > deadline:
+                    return out_of_time(r)
     if over_limit is not None:
         return done(None, TORQUE, f"{TORQUE}: the goal is reached only above the limit (peak "
                     f"{over_limit.peak_torque_nm:.0f} N m, at +-{math.degrees(over_limit.range_rad):g} deg)")
