@@ -77,7 +77,7 @@ class CaptureOptions:
             (docs/planning.md, "Captures"): a plan at 5.2e-3 went unstable in MuJoCo; one at 1.5e-2 tracked to a
             final transverse fraction of 7.8e-7 (but 1.3e-4 deg/s of tracking error); with 0.02 seed 0 lost
             that capture (28 of 32 planned). The paper's cases start at 0.12 and 0.040.
-        more_brakes: after the first pass, slower brakes that hold to try the ladder with again (``_schedule``).
+        more_brakes: after the first block, slower brakes that hold to try the ladder with again, slowest first (``_blocks``).
         widen_above: below the widest range, a gentle start that ends above this J goes to the next range at once
             (J 0.1-0.8 on the suite's range-limited captures; plans that converge pass 1e-2 within a few iterations).
         dt: the rollout step, s.
