@@ -31,6 +31,7 @@ import sys
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from mjdetumble.model.cases import add_case_arguments  # noqa: E402
+from mjdetumble.studies import tracking  # noqa: E402
 from mjdetumble.studies.jobs.replan import add_replan_arguments  # noqa: E402
 from mjdetumble.studies.jobs.robustness import DEFAULT_COAST, run  # noqa: E402
 from mjdetumble.studies.jobs.run_checks import below_one, parse_given, refuse_given  # noqa: E402
@@ -39,8 +40,8 @@ from mjdetumble.util import flags  # noqa: E402
 from mjdetumble.util.outputs import run_main  # noqa: E402
 
 # what --replot ignores (it only redraws an existing result): refused with it
-_RUN_ONLY = ("plan", "error", "trials", "seed", "workers", "scheduler", "coast", "until", "no_bound", "replan", "replan_at",
-             "id_window", "sensor_noise")
+_RUN_ONLY = ("plan", "error", "trials", "seed", "workers", "scheduler", "coast", "coast_dt", "until", "no_bound", "replan",
+             "replan_at", "id_window", "sensor_noise")
 _REPLAN_ONLY = ("replan_at", "id_window", "sensor_noise")  # options of the closed loop: refused without --replan
 
 
@@ -64,6 +65,9 @@ def _parser() -> argparse.ArgumentParser:
     add("--json", type=flags.output_file, help="result file (default <out>/robustness.json)")
     add("--coast", type=flags.nonnegative_float, default=DEFAULT_COAST,
         help=f"seconds simulated after tf, joints locked (default {DEFAULT_COAST:g})")
+    add("--coast-dt", type=flags.positive_float, default=tracking.TrackOptions.coast_dt,
+        help=f"plant timestep of the locked coast, s (default {tracking.TrackOptions.coast_dt:g}; "
+             f"{tracking.PAPER_COAST_DT:g}: the plant's own, as the reproduction runs)")
     add("--until", type=flags.positive_float, help="stop every trial at this time, s (a preview; the summary covers what ran)")
     add("--no-bound", action="store_true", help="skip the first-order worst-case bound (65 rollouts)")
     add("--quiet", action="store_true", help="no progress bar")

@@ -84,3 +84,30 @@ def test_joint_inertias_are_the_diagonal_of_the_inverse_b22(model, case1, state1
     _, B = D.condensed(D.tree_terms(model, state1.theta, state1.nu))  # B does not depend on velocities
     np.testing.assert_allclose(inertia, np.diag(np.linalg.inv(B[np.ix_(joint_index(sel), joint_index(sel))])), rtol=1e-9)
     assert np.all(inertia > 0)
+
+
+@pytest.mark.parametrize("which", ["case1", "case2"])
+def test_the_compiled_blocks_equal_the_condensed_dynamics(model, which, request):
+    """Issue 29: the tracker's compiled h2 and B22 (batched_numba.mixed_selected) are dynamics.condensed's blocks."""
+    pytest.importorskip("numba")
+    from mjdetumble.analytic.batched_numba import mixed_selected
+    from mjdetumble.analytic.initial import initial_state
+    from mjdetumble.model.cases import load_case
+
+    case = load_case(which)
+    st = initial_state(model, case)
+    rng = np.random.default_rng(3)
+    sel = np.asarray(case.selected)
+    for k in range(3):  # the capture, then states away from it (other angles and rates)
+        theta = st.theta + (0.05 * rng.normal(size=14) if k else 0.0)
+        nu = st.nu * (1 + k) + (0.1 * rng.normal(size=20) if k else 0.0)
+        h, B = D.condensed(D.tree_terms(model, theta, nu))
+        idx = joint_index(sel)
+        h2, B22 = mixed_selected(model, theta, nu, sel)
+        np.testing.assert_allclose(h2, h[idx], rtol=1e-11, atol=1e-13 * np.abs(h[idx]).max())
+        np.testing.assert_allclose(B22, B[np.ix_(idx, idx)], rtol=1e-11, atol=1e-13 * np.abs(B22).max())
+    fast = ComputedTorque(model, sel, compiled=True)
+    slow = ComputedTorque(model, sel, compiled=False)
+    assert fast.compiled and not slow.compiled
+    args = (st.theta, st.nu, st.theta[sel] + 0.01, np.full(8, 0.02), np.full(8, -0.03))
+    np.testing.assert_allclose(fast(*args), slow(*args), rtol=1e-10, atol=1e-10)

@@ -123,6 +123,25 @@ def test_joints_lock_at_tf_and_the_system_coasts_rigidly(locked, case1):
     assert locked.metrics["momentum_drift"] <= 1e-9
 
 
+def test_the_coast_at_its_own_timestep_matches_the_plant_timestep(model, case1, plan1, locked):
+    """Issue 29: the locked coast at coast_dt (4 plant steps) against the plant's own 0.5 ms; the maneuver is the same run."""
+    short = locked.case
+    fine = tracking.run_case(short, locked.plan, model=model,
+                             options=tracking.TrackOptions(coast=4.0, coast_dt=tracking.PAPER_COAST_DT))
+    coarse, m = locked.result, locked.metrics
+    assert m["coast_timestep_s"] == pytest.approx(0.002) and fine.metrics["coast_timestep_s"] == pytest.approx(0.0005)
+    assert m["plant_timestep_s"] == pytest.approx(0.0005)
+    at_tf = coarse.t <= short.duration
+    np.testing.assert_array_equal(coarse.omega_world[at_tf], fine.result.omega_world[at_tf])  # bit for bit up to tf
+    # the coast's lock transient at the softer weld (MuJoCo keeps the weld time constant >= 2 timesteps): measured
+    # 2.1e-5 of the rate here (this squeezed plan ends with joint rates to brake); the issue's bar is 10 % of f
+    np.testing.assert_allclose(coarse.omega_world, fine.result.omega_world, rtol=0, atol=1e-4 * np.abs(coarse.omega_world).max())
+    assert m["transverse_fraction"] == pytest.approx(fine.metrics["transverse_fraction"], rel=0.1)
+    assert m["weld_residual_m"] <= 1e-9 and m["momentum_drift"] <= 1e-9
+    with pytest.raises(tracking.TrackingError, match="coast event"):  # 0.003 s does not divide the 0.05 s lock period
+        tracking.loop.schedule(locked.reference, tracking.TrackOptions(coast=4.0, coast_dt=0.003), timestep=0.0005)
+
+
 def test_pd_baseline_runs_on_servos(model, case1, plan1, first_seconds):
     pd = tracking.run_case(case1, plan1, model=model, options=tracking.TrackOptions(stop_time=1.0, mode="pd"))
     m = pd.metrics
@@ -168,6 +187,9 @@ def test_perturbation_changes_the_plant_only(model, case1, plan1):
         (dict(coast=0.00025), "coast"),
         (dict(start_control_dt=0.0007), "start control period"),
         (dict(start_control_s=-1.0), "start_control_s"),
+        (dict(coast_dt=0.00075), "coast timestep"),  # not a whole number of plant steps
+        (dict(coast_dt=0.1), "coast_dt"),  # longer than the lock's control period
+        (dict(coast_dt=-0.002), "coast_dt"),
     ],
 )
 def test_bad_options_are_rejected(opts, match):

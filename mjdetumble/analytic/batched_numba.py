@@ -26,12 +26,28 @@ _PARALLEL_MIN = 8  # below this many systems one thread is faster than waking nu
 @nb.njit(**_JIT)
 def _accel(nu, tau, mass, inertia, parent, joint_of, support, R, p, o, k, g, e, out):
     """nu_dot (20,) of one system under joint torques tau (14,), given its frames."""
+    A, rhs, G, zeta = _system(nu, tau, mass, inertia, parent, joint_of, support, R, p, o, k, g, e)
+    C.kkt_solve(A, rhs, G, zeta, out)
+
+
+@nb.njit(**_JIT)
+def _system(nu, tau, mass, inertia, parent, joint_of, support, R, p, o, k, g, e):
+    """The KKT system of one system given its frames: (mass matrix Z, z + u, weld Jacobian G, zeta)."""
     nb_ = N_BODIES
     w = np.zeros((nb_, 3))
     al = np.zeros((nb_, 3))
     a = np.zeros((nb_ + 2, 3))
     Iw = np.empty((nb_, 3, 3))
     tmp, tmp2, d = np.empty(3), np.empty(3), np.empty(3)
+    _bias(nu, inertia, parent, joint_of, R, p, o, k, g, e, w, al, a, Iw, tmp, tmp2, d)
+    msub, csub, Isub, Fs, Ns = _subtree_sums(mass, parent, Iw, p, a, al, w)
+    return _assemble(nu, tau, support, msub, csub, Isub, Fs, Ns, a, al, w, o, k, g, e)
+
+
+@nb.njit(**_JIT)
+def _bias(nu, inertia, parent, joint_of, R, p, o, k, g, e, w, al, a, Iw, tmp, tmp2, d):
+    """Into w, al, a, Iw: the bodies' angular velocities, bias angular and linear accelerations, world inertias."""
+    nb_ = N_BODIES
     for i in range(3):
         w[0, i] = nu[3 + i]
     C.cross(nu[3:6], nu[0:3], tmp)
@@ -61,8 +77,6 @@ def _accel(nu, tau, mass, inertia, parent, joint_of, support, R, p, o, k, g, e, 
         _seg(a, pa, b, al, w, p, q, p[b], pa, b, tmp, tmp2, d)
     _seg(a, TARGET, nb_, al, w, p, g, g, TARGET, TARGET, tmp, tmp2, d)
     _seg(a, BETA_END, nb_ + 1, al, w, p, e, e, BETA_END, BETA_END, tmp, tmp2, d)
-    msub, csub, Isub, Fs, Ns = _subtree_sums(mass, parent, Iw, p, a, al, w)
-    _assemble_solve(nu, tau, support, msub, csub, Isub, Fs, Ns, a, al, w, o, k, g, e, out)
 
 
 @nb.njit(**_JIT)
@@ -128,8 +142,8 @@ def _seg(a, pa, dst, al, w, p, q, end, b1, b2, tmp, tmp2, d):
 
 
 @nb.njit(**_JIT)
-def _assemble_solve(nu, tau, support, msub, csub, Isub, Fs, Ns, a, al, w, o, k, g, e, out):
-    """Mass matrix, bias forces and cut-weld terms of one system from its subtree sums; nu_dot into out (20,)."""
+def _assemble(nu, tau, support, msub, csub, Isub, Fs, Ns, a, al, w, o, k, g, e):
+    """(mass matrix Z, right-hand side z + u, weld Jacobian G, zeta) of one system from its subtree sums."""
     A = np.zeros((_NV, _NV))
     rhs = np.zeros(_NV)
     zeta = np.empty(6)
@@ -190,7 +204,7 @@ def _assemble_solve(nu, tau, support, msub, csub, Isub, Fs, Ns, a, al, w, o, k, 
     C.cross(wb, tn[3:], tmp)
     for i in range(3):
         zeta[3 + i] = tmp[i] - (al[TARGET, i] - al[BETA_END, i])
-    C.kkt_solve(A, rhs, G, zeta, out)
+    return A, rhs, G, zeta
 
 
 @nb.njit(**_JIT)
@@ -405,6 +419,44 @@ def _measure_serial(Y, c, out):
         _measure_one(Y[s], c, out[s])
 
 
+@nb.njit(**_JIT)
+def _mixed_one(th, nu, idx, c, h_out, B_out):
+    """Into h_out (8,) and B_out (8, 8): the rows idx of h and the block (idx, idx) of B in nu_dot = h + B u.
+
+    B is the KKT solve of the unit torque e_j with zeta = 0 (no bias), on the same mass matrix: no
+    difference of nearly equal terms.
+    """
+    E, Kc, KK, mount, to_target, to_grasp, mass, inertia, parent, joint_of, support = c
+    R, p = np.empty((N_BODIES, 3, 3)), np.empty((N_BODIES, 3))
+    o, k = np.empty((N_JOINTS, 3)), np.empty((N_JOINTS, 3))
+    g, e, gR = np.empty(3), np.empty(3), np.empty((3, 3))
+    C.forward(th, E, Kc, KK, mount, to_target, to_grasp, R, p, o, k, g, e, gR)
+    acc = np.empty(_NV)
+    Z, rhs0, G, zeta = _system(nu, np.zeros(N_JOINTS), mass, inertia, parent, joint_of, support, R, p, o, k, g, e)
+    C.kkt_solve(Z.copy(), rhs0, G, zeta, acc)  # (the solve overwrites Z by its factor)
+    for r in range(idx.size):
+        h_out[r] = acc[idx[r]]
+    zero = np.zeros(6)
+    for col in range(idx.size):
+        rhs = np.zeros(_NV)
+        rhs[idx[col]] = 1.0
+        C.kkt_solve(Z.copy(), rhs, G, zero, acc)
+        for r in range(idx.size):
+            B_out[r, col] = acc[idx[r]]
+
+
+def mixed_selected(model: Model, theta: np.ndarray, nu: np.ndarray, selected: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(h2 (8,), B22 (8, 8)) of the condensed dynamics for the joints ``selected`` (``dynamics.condensed``'s blocks).
+
+    One system, compiled: what ``control.ComputedTorque`` needs per update (the tests check it against
+    ``dynamics.condensed`` to roundoff).
+    """
+    idx = 6 + np.asarray(selected, np.int64)
+    h2, B22 = np.empty(idx.size), np.empty((idx.size, idx.size))
+    _mixed_one(np.ascontiguousarray(theta, float), np.ascontiguousarray(nu, float), idx, _constants_of(model), h2, B22)
+    return h2, B22
+
+
 def _constants_of(model: Model) -> tuple:
     cached = model.__dict__.get("_batched_numba_constants")
     if cached is None:
@@ -446,4 +498,4 @@ def advance_packed(model: Model, Y: np.ndarray, tau: np.ndarray, n: int, h: floa
     return reports
 
 
-__all__ = ["advance_packed", "constants", "measure_packed"]
+__all__ = ["advance_packed", "constants", "measure_packed", "mixed_selected"]

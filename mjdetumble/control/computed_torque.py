@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mjdetumble.analytic import batched
 from mjdetumble.analytic import dynamics as D
 from mjdetumble.analytic.state import NU_SIZE, joint_index
 from mjdetumble.model.params import N_JOINTS, Model
@@ -72,9 +73,13 @@ class ComputedTorque:
         selected: (8,) indices of the controlled joints.
         kp: proportional gain K_P (scalar or (8,)), 1/s^2; the paper's 50.
         kd: derivative gain K_D (scalar or (8,)), 1/s; the paper's 5.
+        compiled: compute h2 and B22 with the numba kernel (``batched_numba.mixed_selected``, about 4x faster per
+            update) or with ``dynamics.condensed``; None: the kernel when the batched backend is numba
+            (``MJDETUMBLE_BATCHED=numpy`` selects the numpy path for both).
     """
 
-    def __init__(self, model: Model, selected: np.ndarray, *, kp: float | np.ndarray = 50.0, kd: float | np.ndarray = 5.0):
+    def __init__(self, model: Model, selected: np.ndarray, *, kp: float | np.ndarray = 50.0, kd: float | np.ndarray = 5.0,
+                 compiled: bool | None = None):
         self.model = model
         self.selected = np.asarray(selected, dtype=int)
         if self.selected.ndim != 1 or len(set(self.selected.tolist())) != self.selected.size:
@@ -85,6 +90,7 @@ class ComputedTorque:
         self.kd = np.broadcast_to(np.asarray(kd, float), self.selected.shape).copy()
         if not (np.all(self.kp > 0) and np.all(self.kd > 0)):
             raise ValueError("gains K_P and K_D must be positive")
+        self.compiled = batched.backend() == "numba" if compiled is None else bool(compiled and batched.COMPILED)
 
     def __call__(
         self, theta: np.ndarray, nu: np.ndarray, theta_d: np.ndarray, theta_d_dot: np.ndarray, theta_d_ddot: np.ndarray
@@ -102,8 +108,14 @@ class ComputedTorque:
         Returns:
             (8,) torques u2, N m.
         """
-        h, B = D.condensed(D.tree_terms(self.model, theta, nu))
         sel = self.selected
+        if self.compiled:  # the same blocks of h and B, compiled (agree with the numpy path to roundoff)
+            from mjdetumble.analytic.batched_numba import mixed_selected
+
+            h2, B22 = mixed_selected(self.model, theta, nu, sel)
+            v = theta_d_ddot + self.kd * (theta_d_dot - nu[joint_index(sel)]) + self.kp * (theta_d - theta[sel]) - h2
+            return np.linalg.solve(B22, v)
+        h, B = D.condensed(D.tree_terms(self.model, theta, nu))
         return computed_torque(
             h, B, sel, theta[sel], nu[joint_index(sel)], theta_d, theta_d_dot, theta_d_ddot, kp=self.kp, kd=self.kd
         )

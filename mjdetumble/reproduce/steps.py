@@ -23,6 +23,7 @@ from mjdetumble.reproduce.config import (
     ReproduceError,
 )
 from mjdetumble.reproduce.initial import initial_states
+from mjdetumble.studies.tracking.options import PAPER_COAST_DT
 from mjdetumble.util.digest import relative_name
 
 JOB_PACKAGE = "mjdetumble.studies.jobs"  # a step's job is the module JOB_PACKAGE.<job>, with run(**options) -> int
@@ -128,20 +129,21 @@ def _study_steps(mode: str) -> list[Step]:
         out.append(Step(f"track_case{c}", f"track Case {c}'s plan in MuJoCo, {coast:g} s coast", "metrics.json",
                         job="track", deps=(f"plan_case{c}_gn",),
                         options=(("case", str(c)), ("plan", f"{{plan_case{c}_gn}}/plan.json"), ("coast", coast),
-                                 ("out", "{out}"), ("quiet", True))))
+                                 ("coast_dt", PAPER_COAST_DT), ("out", "{out}"), ("quiet", True))))
     for c in (1,) if quick else (1, 2):
         levels = ", ".join(f"{100 * e:g}%" for e in PAPER_INERTIA_ERRORS)
         out.append(Step(f"robustness_case{c}", f"robustness of Case {c}: {TRIALS[mode]} trials at each of {levels} inertia "
                         "error", "robustness.json", job="robustness", deps=(f"plan_case{c}_gn",),
                         options=(("case", str(c)), ("plan", f"{{plan_case{c}_gn}}/plan.json"),
                                  ("error", list(PAPER_INERTIA_ERRORS)), ("trials", TRIALS[mode]), ("seed", SEED),
-                                 ("coast", coast), *((("no_bound", True),) if quick else ()), ("out", "{out}"),
-                                 ("quiet", True))))
+                                 ("coast", coast), ("coast_dt", PAPER_COAST_DT), *((("no_bound", True),) if quick else ()),
+                                 ("out", "{out}"), ("quiet", True))))
     levels = ", ".join(f"{100 * e:g}%" for e in REPLAN_ERRORS[mode])
     out.append(Step("replan_case1", f"closed loop of Case 1 (identify + re-plan at 20 s): {REPLAN_TRIALS[mode]} trials at "
                     f"each of {levels} inertia error", "robustness.json", job="robustness", deps=("plan_case1_gn",),
                     options=(("case", "1"), ("plan", "{plan_case1_gn}/plan.json"), ("error", list(REPLAN_ERRORS[mode])),
-                             ("trials", REPLAN_TRIALS[mode]), ("seed", SEED), ("coast", coast), ("replan", True),
+                             ("trials", REPLAN_TRIALS[mode]), ("seed", SEED), ("coast", coast), ("coast_dt", PAPER_COAST_DT),
+                             ("replan", True),
                              ("out", "{out}"), ("quiet", True))))
     for c in (1,) if quick else (1, 2):
         extra = (("maneuver", "planned"), ("routes", "A_momentum,B_pair")) if quick else ()

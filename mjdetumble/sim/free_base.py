@@ -91,6 +91,12 @@ class FreeBasePlant:
         """Physics timestep, s."""
         return float(self.mj.opt.timestep)
 
+    def set_timestep(self, timestep: float) -> None:
+        """Change the physics timestep, s (the tracking loop's locked coast: ``TrackOptions.coast_dt``)."""
+        if not (np.isfinite(timestep) and timestep > 0):
+            raise ValueError(f"timestep must be a positive number of seconds, got {timestep}")
+        self.mj.opt.timestep = float(timestep)
+
     # --- the base body ----------------------------------------------------------------------
     def base_pos(self) -> np.ndarray:
         """(3,) base CM position, inertial frame, m."""

@@ -86,7 +86,7 @@ def _print_record(rec: dict) -> None:
           f"momentum drift {rec['momentum_drift']:.2e}; wall {rec['wall_s']:.1f} s")
 
 
-def track(*, case="1", case_file=None, plan=None, out=None, json=None, coast=_T.coast,
+def track(*, case="1", case_file=None, plan=None, out=None, json=None, coast=_T.coast, coast_dt=_T.coast_dt,
           inertia_error: float = 0.0, seed: int = 0, control_dt: float = _T.control_dt,
           lock_control_dt: float = _T.lock_control_dt, hold: str = _T.hold,
           until: float | None = None, replan_at: Iterable[float] = DEFAULT_REPLAN_AT, id_window: float | None = None,
@@ -102,8 +102,8 @@ def track(*, case="1", case_file=None, plan=None, out=None, json=None, coast=_T.
         the_case, model, the_plan, path = _case_and_plan(case, case_file, plan)
         options = replan_options(replan_at=replan_at, id_window=id_window, sensor_noise=sensor_noise, noise_seed=seed)
         options.check(duration=the_case.duration)
-        track_opts = tracking.TrackOptions(control_dt=control_dt, lock_control_dt=lock_control_dt, coast=coast, hold=hold,
-                                           stop_time=until)
+        track_opts = tracking.TrackOptions(control_dt=control_dt, lock_control_dt=lock_control_dt, coast=coast,
+                                           coast_dt=coast_dt, hold=hold, stop_time=until)
         track_opts.validate()
     except (CaseError, PlanError, tracking.TrackingError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -130,7 +130,7 @@ def track(*, case="1", case_file=None, plan=None, out=None, json=None, coast=_T.
 
 def sweep(*, case="1", case_file=None, plan=None, error=(0.01, 0.03), trials: int = 20, seed: int = 0,
           workers: int | None = None, scheduler: str | None = None, out=None, json=None,
-          coast: float = _T.coast, until: float | None = None,
+          coast: float = _T.coast, coast_dt: float | None = _T.coast_dt, until: float | None = None,
           replan_at: Iterable[float] = DEFAULT_REPLAN_AT, id_window: float | None = None, sensor_noise: str | None = None,
           quiet: bool = False) -> int:
     """The closed-loop sweep (``robustness.py --replan``): the open-loop sweep's plants and seeds, identified and re-planned.
@@ -146,7 +146,7 @@ def sweep(*, case="1", case_file=None, plan=None, error=(0.01, 0.03), trials: in
         the_case, model, the_plan, path = _case_and_plan(case, case_file, plan)
         options = replan_options(replan_at=replan_at, id_window=id_window, sensor_noise=sensor_noise)
         options.check(duration=the_case.duration)
-        track_opts = tracking.TrackOptions(coast=coast, stop_time=until)
+        track_opts = tracking.TrackOptions(coast=coast, coast_dt=coast_dt, stop_time=until)
         track_opts.validate()
         runner = Runner(workers=workers, scheduler=scheduler)
     except (CaseError, PlanError, tracking.TrackingError, RobustnessError, ValueError) as exc:

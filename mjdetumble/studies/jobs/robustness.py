@@ -52,6 +52,7 @@ def run(
     out: str | Path | None = None,
     json: str | Path | None = None,
     coast: float = DEFAULT_COAST,
+    coast_dt: float | None = tracking.TrackOptions.coast_dt,
     until: float | None = None,
     no_bound: bool = False,
     quiet: bool = False,
@@ -75,6 +76,7 @@ def run(
         out: output folder (default out/robustness/<case>).
         json: result file (default <out>/robustness.json).
         coast: seconds simulated after tf, joints locked.
+        coast_dt: the plant timestep of the coast, s (``TrackOptions.coast_dt``; 0.0005: the plant's own).
         until: stop every trial at this time, s (a preview).
         no_bound: skip the first-order worst-case bound (65 rollouts).
         quiet: no progress bar.
@@ -95,10 +97,11 @@ def run(
         from mjdetumble.studies.jobs.replan import sweep as replan_sweep
 
         return replan_sweep(case=case, case_file=case_file, plan=plan, error=error, trials=trials, seed=seed, workers=workers,
-                            scheduler=scheduler, out=out, json=json, coast=coast, until=until, replan_at=replan_at,
+                            scheduler=scheduler, out=out, json=json, coast=coast, coast_dt=coast_dt, until=until,
+                            replan_at=replan_at,
                             id_window=id_window, sensor_noise=sensor_noise, quiet=quiet)
     try:
-        job = _prepare(case, case_file, plan, error, trials, seed, workers, scheduler, coast, until)
+        job = _prepare(case, case_file, plan, error, trials, seed, workers, scheduler, coast, coast_dt, until)
         out_dir, json_path = _outputs(job.case, out, json)
     except (CaseError, PlanError, tracking.TrackingError, R.RobustnessError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -153,7 +156,7 @@ class _Job:
     runner: R.Runner
 
 
-def _prepare(case, case_file, plan, error, trials, seed, workers, scheduler, coast, until) -> _Job:
+def _prepare(case, case_file, plan, error, trials, seed, workers, scheduler, coast, coast_dt, until) -> _Job:
     """Check every input and build the sweep's pieces (nothing runs, nothing is written).
 
     Raises:
@@ -169,7 +172,7 @@ def _prepare(case, case_file, plan, error, trials, seed, workers, scheduler, coa
     plan_path = plan_path_for(the_case.name, plan, case_file)
     model = load_model()
     the_plan = load_plan(plan_path, case=the_case, model=model)
-    options = tracking.TrackOptions(coast=coast, stop_time=until)
+    options = tracking.TrackOptions(coast=coast, coast_dt=coast_dt, stop_time=until)
     # checks the options on the plant; the nominal reference
     setup = tracking.prepare(the_case, the_plan, model=model, options=options)
     runner = R.Runner(workers=workers, scheduler=scheduler)

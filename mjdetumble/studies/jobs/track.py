@@ -139,17 +139,16 @@ def _job(o: dict, case: Case) -> _Job:
     plan = load_plan(plan_path, case=case, model=model)
     size = _size(o["size"])
     options = tracking.TrackOptions(
-        control_dt=o["control_dt"], lock_control_dt=o["lock_control_dt"], coast=o["coast"], mode=o["mode"],
-        hold=o["hold"], stop_time=o["until"],
+        control_dt=o["control_dt"], lock_control_dt=o["lock_control_dt"], coast=o["coast"], coast_dt=o["coast_dt"],
+        mode=o["mode"], hold=o["hold"], stop_time=o["until"],
     )
     setup = tracking.prepare(case, plan, model=model, options=options, inertia_error=o["inertia_error"], seed=o["seed"])
     total = min(case.duration + o["coast"], o["until"] or np.inf)
     job = _Job(case=case, plan_path=plan_path, plan=plan, setup=setup, size=size, total=total)
     if o["render"]:
         _check_render(job, o["camera"])
-        job.frame_dt, _, job.speed = tracking.video_timing(
-            total, timestep=setup.plant.timestep, fps=o["fps"], clip_seconds=o["clip_seconds"]
-        )
+        step = max(setup.plant.timestep, o["coast_dt"] or 0.0)  # frames on the coast's grid, too
+        job.frame_dt, _, job.speed = tracking.video_timing(total, timestep=step, fps=o["fps"], clip_seconds=o["clip_seconds"])
     return job
 
 
@@ -277,6 +276,7 @@ def run(
     render: bool = False,
     video: str | Path | None = None,
     coast: float = _D.coast,
+    coast_dt: float | None = _D.coast_dt,
     inertia_error: float = 0.0,
     seed: int = 0,
     mode: str = _D.mode,
@@ -306,6 +306,7 @@ def run(
         render: also render a captioned time-lapse MP4 and a still (MUJOCO_GL=egl).
         video: MP4 path (default <out>/track.mp4; implies ``render``).
         coast: seconds simulated after tf, joints locked.
+        coast_dt: the plant timestep of the coast, s (``TrackOptions.coast_dt``; None or 0.0005: the plant's own).
         inertia_error: perturb the PLANT's masses and inertias by up to this relative error.
         seed: seed of the inertia perturbation.
         mode: ``"computed_torque"`` or ``"pd"``.
@@ -335,13 +336,14 @@ def run(
     if replan:
         from mjdetumble.studies.jobs.replan import track as replan_track
 
-        return replan_track(case=case, case_file=case_file, plan=plan, out=out, json=json, coast=coast,
+        return replan_track(case=case, case_file=case_file, plan=plan, out=out, json=json, coast=coast, coast_dt=coast_dt,
                             inertia_error=inertia_error, seed=seed, control_dt=control_dt, lock_control_dt=lock_control_dt,
                             hold=hold, until=until, replan_at=replan_at, id_window=id_window, sensor_noise=sensor_noise,
                             quiet=quiet)
     render = render or video is not None
     o = dict(
-        case=case, case_file=_path(case_file), plan=_path(plan), render=render, coast=coast, inertia_error=inertia_error,
+        case=case, case_file=_path(case_file), plan=_path(plan), render=render, coast=coast, coast_dt=coast_dt,
+        inertia_error=inertia_error,
         seed=seed, mode=mode, control_dt=control_dt, lock_control_dt=lock_control_dt, hold=hold, until=until, camera=camera,
         shadows=shadows, size=size, fps=fps, clip_seconds=clip_seconds,
     )

@@ -157,6 +157,12 @@ class _Loop:
         self.k_rec = whole_steps(track.sample_dt, ts, "sample interval", error=ReplanError)
         self.n_tf = whole_steps(case.duration, ts, "maneuver duration", error=ReplanError)
         self.n_end = whole_steps(track.end_time(case.duration), ts, "end time", error=ReplanError)
+        # the locked coast at its own timestep (TrackOptions.coast_dt), as in the open-loop tracker
+        self.k_coast = whole_steps(track.coast_dt, ts, "coast timestep", error=ReplanError) if track.coast_dt else 1
+        for n, name in ((self.k_lock, "lock control period"), (self.k_rec, "sample interval"),
+                        (max(self.n_end - self.n_tf, 0), "coast")):
+            if n % self.k_coast:
+                raise ReplanError(f"the {name} must be a whole number of coast timesteps ({track.coast_dt:g} s)")
         self.replan_steps = [whole_steps(t, ts, "re-plan time", error=ReplanError) for t in options.replan_at]
         for n, name in [(self.k_id, "identification sample interval"), (self.n_tf, "maneuver duration")] + [
             (n, f"re-plan time {n * ts:g} s") for n in self.replan_steps
@@ -290,23 +296,30 @@ def closed_loop(
     plant.set_state(state)
     P0, L0 = plant.momentum()
     step, tf_vals, next_report = 0, None, 0.0
-    while step < lp.n_end:
-        maneuver = step < lp.n_tf
-        k = (lp.k_start if step < lp.n_start else lp.k_ctrl) if maneuver else lp.k_lock
-        lp.control(step, k * lp.ts)
-        if step % lp.k_rec == 0:
-            lp.rec_t.append(step * lp.ts)
-            lp.rec_w.append(plant.base_omega_world())
-        k = min(k, lp.n_end - step, (lp.n_tf - step) if maneuver else k)
-        plant.advance(k)
-        step += k
-        if step == lp.n_tf:
-            plant.forward()
-            tf_vals = (plant.locked_inertia(), plant.base_omega_world(), plant.base_rotation()[:, 0].copy(),
-                       plant.joint_angles(), plant.base_rotation())
-        if progress and step * lp.ts >= next_report:
-            next_report += 10.0
-            progress({"t": step * lp.ts, "t_end": lp.n_end * lp.ts, "wall_s": time.perf_counter() - w0})
+    try:
+        while step < lp.n_end:
+            maneuver = step < lp.n_tf
+            k = (lp.k_start if step < lp.n_start else lp.k_ctrl) if maneuver else lp.k_lock
+            lp.control(step, k * lp.ts)
+            if step % lp.k_rec == 0:
+                lp.rec_t.append(step * lp.ts)
+                lp.rec_w.append(plant.base_omega_world())
+            k = min(k, lp.n_end - step, (lp.n_tf - step) if maneuver else k)
+            if not maneuver and lp.k_coast > 1:
+                plant.set_timestep(lp.ts * lp.k_coast)
+                plant.advance(k // lp.k_coast)
+            else:
+                plant.advance(k)
+            step += k
+            if step == lp.n_tf:
+                plant.forward()
+                tf_vals = (plant.locked_inertia(), plant.base_omega_world(), plant.base_rotation()[:, 0].copy(),
+                           plant.joint_angles(), plant.base_rotation())
+            if progress and step * lp.ts >= next_report:
+                next_report += 10.0
+                progress({"t": step * lp.ts, "t_end": lp.n_end * lp.ts, "wall_s": time.perf_counter() - w0})
+    finally:
+        plant.set_timestep(lp.ts)
     plant.forward()
     P1, L1 = plant.momentum()
     drift = max(np.linalg.norm(L1 - L0) / np.linalg.norm(L0), np.linalg.norm(P1 - P0) / max(np.linalg.norm(P0), 1e-300))

@@ -36,14 +36,14 @@ from __future__ import annotations
 from mjdetumble.analytic.spin import transverse_fraction
 from mjdetumble.studies.tracking.loop import principal_rate, simulate
 from mjdetumble.studies.tracking.measures import history_arrays, metrics, omega_error
-from mjdetumble.studies.tracking.options import MODES, TrackingError, TrackOptions, start_phase
+from mjdetumble.studies.tracking.options import MODES, PAPER_COAST_DT, TrackingError, TrackOptions, start_phase
 from mjdetumble.studies.tracking.outputs import FrameRecorder, save_figures, video_timing
 from mjdetumble.studies.tracking.reference import Reference
 from mjdetumble.studies.tracking.result import TrackResult
 from mjdetumble.studies.tracking.runner import CaseRun, Setup, plant_model_for, prepare, run, run_case
 
 __all__ = [
-    "MODES", "TrackingError", "TrackOptions", "Reference", "TrackResult", "simulate", "omega_error", "metrics",
+    "MODES", "PAPER_COAST_DT", "TrackingError", "TrackOptions", "Reference", "TrackResult", "simulate", "omega_error", "metrics",
     "principal_rate", "transverse_fraction", "plant_model_for", "prepare", "run", "run_case", "Setup", "CaseRun", "FrameRecorder",
     "video_timing", "save_figures", "history_arrays", "start_phase",
 ]

@@ -45,6 +45,7 @@ class Schedule:
 
     Attributes:
         timestep: plant timestep, s.
+        k_coast: plant steps per coast step (``TrackOptions.coast_dt``; 1: the plant's own timestep).
         n_maneuver: tf, plant steps.  n_end: end of the run, plant steps.
         k_control: control period of the maneuver (after its start phase), steps.  k_lock: of the lock, steps.
         steps: (e,) the events' plant steps, increasing.  t: (e,) their times, s.
@@ -54,6 +55,7 @@ class Schedule:
     """
 
     timestep: float
+    k_coast: int
     n_maneuver: int
     n_end: int
     k_control: int
@@ -101,9 +103,15 @@ def schedule(reference: Reference, options: TrackOptions, *, timestep: float, fr
     else:
         nxt = ctrl
     hold_steps[np.searchsorted(events, ctrl)] = nxt - ctrl
+    k_coast = whole_steps(options.coast_dt, ts, "coast timestep", error=TrackingError) if options.coast_dt else 1
+    off = (events[events > n_man] - n_man) % k_coast
+    if off.any():
+        raise TrackingError(f"coast_dt = {options.coast_dt:g} s must divide every coast event's time after tf (lock period "
+                            f"{options.lock_control_dt:g} s, sample interval {options.sample_dt:g} s, frame interval, "
+                            f"coast {options.coast:g} s): t = {(n_man + off.nonzero()[0][0]) * ts:g} s is not on its grid")
     theta_d, theta_d_dot, theta_d_ddot = reference.on_steps(events, ts, n_man)
     return Schedule(
-        timestep=ts, n_maneuver=n_man, n_end=n_end, k_control=k_ctrl, k_lock=k_lock, steps=events, t=events * ts,
+        timestep=ts, k_coast=k_coast, n_maneuver=n_man, n_end=n_end, k_control=k_ctrl, k_lock=k_lock, steps=events, t=events * ts,
         hold_steps=hold_steps, control=np.isin(events, ctrl), sample=np.isin(events, samp), grid=np.isin(events, grid),
         frame=np.isin(events, frame),
         theta_d=theta_d, theta_d_dot=theta_d_dot, theta_d_ddot=theta_d_ddot,
@@ -234,32 +242,40 @@ def simulate(
     rec = Recorder(int(sched.sample.sum()), controller.selected.size)
     report = _Progress(progress, progress_every, sched, controller.selected)
     frames = step = 0
-    for e, ev in enumerate(sched.steps):
-        if ev > step:
-            plant.advance(int(ev - step))
-            step = int(ev)
-        if sched.control[e]:
-            drive.update(plant, sched, e)
-        if not (sched.sample[e] or sched.grid[e] or sched.frame[e]):
-            continue
-        plant.forward()
-        t, tau = sched.t[e], drive.torque(plant)
-        if sched.grid[e]:
-            rec.grid(plant, t)
-        if step == sched.n_maneuver:
-            rec.at_tf(plant)
-        if sched.sample[e]:
-            theta = rec.sample(plant, t, sched.theta_d[e], tau)
-            report(t, step, sched.theta_d[e], theta, tau)
-        if sched.frame[e]:
-            on_frame(plant, _frame_info(plant, t, step >= sched.n_maneuver))
-            frames += 1
+    try:
+        for e, ev in enumerate(sched.steps):
+            if ev > step:
+                if step >= sched.n_maneuver and sched.k_coast > 1:  # the locked coast: its own timestep
+                    plant.set_timestep(sched.timestep * sched.k_coast)
+                    plant.advance(int(ev - step) // sched.k_coast)
+                else:
+                    plant.advance(int(ev - step))
+                step = int(ev)
+            if sched.control[e]:
+                drive.update(plant, sched, e)
+            if not (sched.sample[e] or sched.grid[e] or sched.frame[e]):
+                continue
+            plant.forward()
+            t, tau = sched.t[e], drive.torque(plant)
+            if sched.grid[e]:
+                rec.grid(plant, t)
+            if step == sched.n_maneuver:
+                rec.at_tf(plant)
+            if sched.sample[e]:
+                theta = rec.sample(plant, t, sched.theta_d[e], tau)
+                report(t, step, sched.theta_d[e], theta, tau)
+            if sched.frame[e]:
+                on_frame(plant, _frame_info(plant, t, step >= sched.n_maneuver))
+                frames += 1
+    finally:
+        plant.set_timestep(sched.timestep)
     wall = time.perf_counter() - report.wall0
     hold = options.hold if options.mode == "computed_torque" else "servo"
     out = rec.result(
         plant, tf=reference.tf, mode=options.mode, hold=hold, control_dt=options.control_dt, frames=frames, wall_s=wall
     )
     out.torque_limit = drive.limit.copy()
+    out.coast_steps = sched.k_coast
     if options.mode == "computed_torque":
         out.saturated_periods, out.control_periods, out.saturated_any = drive.saturated.copy(), drive.periods, drive.saturated_any
     return out

@@ -20,6 +20,12 @@ _START_CONTROL_S = 2.0
 _LOCK_CONTROL_DT = 0.05  # (Seconds) control period of the lock (coast)
 _SAMPLE_DT = 0.1  # (Seconds) recorded histories
 _COAST = 60.0  # (Seconds) default coast after tf
+# (Seconds) plant timestep of the locked coast (RK4 as in the maneuver). Case 1, 60 s coast, against the plant's own
+# 0.5 ms: final transverse fraction 2.01e-6 vs 2.10e-6, weld residual 5.9e-10 vs 9.6e-11 m, momentum drift 3.9e-11 vs
+# 2.1e-11; at 5 ms the welds soften (MuJoCo keeps the weld time constant >= 2 timesteps): 3.7e-9 m, 2.2e-10
+# (docs/tracking.md, "The coast step"). PAPER_COAST_DT keeps the plant of the paper's numbers.
+_COAST_DT = 0.002
+PAPER_COAST_DT = 0.0005  # (Seconds) the plant's own timestep (assets/scene.xml): today's coast, one flag away
 _REFERENCE_DT = 0.25  # (Seconds) grid of the planned rollout (error vs 0.025 s: case1 4e-8; vs 0.01 s: case2_20s 8e-6 deg/s)
 
 START_MARGIN_S = 0.5  # (Seconds) the fast start phase runs this long past the plan's last torque transient
@@ -44,6 +50,10 @@ class TrackOptions:
         lock_control_dt: control period of the lock after tf, s (holding a steady spin needs no more).
         sample_dt: interval of the recorded histories and diagnostics, s.
         coast: time simulated after tf with the joints locked, s (0 or a multiple of the plant timestep).
+        coast_dt: the plant timestep during the coast, s (None: the plant's own, 0.5 ms, as in the maneuver:
+            ``PAPER_COAST_DT``, what the reproduction runs); a whole multiple of
+            the plant timestep that divides the lock period, the sample interval, the frame interval and the
+            coast. With the joints locked the system turns as one rigid body (docs/tracking.md, "The coast step").
         mode: ``"computed_torque"`` (the paper's law) or ``"pd"`` (servo baseline).
         hold: ``"predictive"`` or ``"zoh"`` (see ``control.SampledHold``; computed torque only).
         reference_dt: grid step of the planned rollout the base rate is compared with, s.
@@ -58,6 +68,7 @@ class TrackOptions:
     lock_control_dt: float = _LOCK_CONTROL_DT
     sample_dt: float = _SAMPLE_DT
     coast: float = _COAST
+    coast_dt: float | None = _COAST_DT
     mode: str = "computed_torque"
     hold: str = "predictive"
     reference_dt: float = _REFERENCE_DT
@@ -77,6 +88,8 @@ class TrackOptions:
                 raise TrackingError(f"{name} must be a positive number of seconds, got {v}")
         if not (math.isfinite(self.coast) and self.coast >= 0):
             raise TrackingError(f"coast must be >= 0 s, got {self.coast}")
+        if self.coast_dt is not None and not (math.isfinite(self.coast_dt) and 0 < self.coast_dt <= self.lock_control_dt):
+            raise TrackingError(f"coast_dt must lie in (0, lock_control_dt = {self.lock_control_dt:g}] s, got {self.coast_dt}")
         if self.stop_time is not None and not (math.isfinite(self.stop_time) and self.stop_time > 0):
             raise TrackingError(f"stop_time must be positive, got {self.stop_time}")
 
@@ -92,6 +105,8 @@ class TrackOptions:
         start_steps(self, timestep=timestep)
         whole_steps(self.lock_control_dt, timestep, "lock control period", error=TrackingError)
         whole_steps(self.sample_dt, timestep, "sample interval", error=TrackingError)
+        if self.coast_dt is not None:
+            whole_steps(self.coast_dt, timestep, "coast timestep", error=TrackingError)
         end_steps(self, timestep=timestep, duration=duration)
 
     def end_time(self, duration: float) -> float:

@@ -41,6 +41,7 @@ class TrackResult:
         frames: number of frames handed to ``on_frame``.
         wall_s: wall time of the loop, s.
         torque_limit: (8,) the plant's torque limits of the controlled joints, N m (inf: unlimited).
+        coast_steps: plant timesteps per physics step of the coast (``TrackOptions.coast_dt``; 1: the plant's own).
         saturated_periods: (8,) control periods of the maneuver in which each controlled joint's
             commanded torque exceeded its limit (MuJoCo then applied the limit); None in the PD mode.
         control_periods: control periods of the maneuver.
@@ -73,6 +74,7 @@ class TrackResult:
     frames: int
     wall_s: float
     torque_limit: np.ndarray | None = None
+    coast_steps: int = 1
     saturated_periods: np.ndarray | None = None
     control_periods: int = 0
     saturated_any: int = 0
