@@ -69,4 +69,29 @@ def vector_steps_per_second(venv, *, steps: int = 20, seed: int = 0) -> dict:
     return {"steps_per_s": n / wall, "num_envs": venv.num_envs, "steps": n, "episode_ends": ends, "wall_s": wall}
 
 
-__all__ = ["steps_per_second", "vector_steps_per_second"]
+def adapter_steps_per_second(venv, *, steps: int = 20, seed: int = 0) -> dict:
+    """``vector_steps_per_second`` through the SB3 adapter (``envs.sb3.SameStepVecEnv``: same-step resets), same actions.
+
+    Returns:
+        dict with steps_per_s, num_envs, steps, episode_ends, wall_s.
+    """
+    from envs.sb3 import SameStepVecEnv
+
+    venv.action_space.seed(seed)
+    core = SameStepVecEnv([venv])
+    core.seed(seed)
+    core.reset()
+    core.step(venv.action_space.sample())  # warm-up
+    core.reset()
+    actions = [venv.action_space.sample() for _ in range(steps)]
+    ends = 0
+    t0 = time.perf_counter()
+    for a in actions:
+        _, _, done, _ = core.step(a)
+        ends += int(np.sum(done))
+    wall = time.perf_counter() - t0
+    n = venv.num_envs * steps
+    return {"steps_per_s": n / wall, "num_envs": venv.num_envs, "steps": n, "episode_ends": ends, "wall_s": wall}
+
+
+__all__ = ["adapter_steps_per_second", "steps_per_second", "vector_steps_per_second"]

@@ -146,6 +146,7 @@ class DualArmDetumbleVectorEnv(VectorEnv):
         self._L0 = np.zeros((num_envs, 3))
         self._obs = np.zeros((num_envs,) + self.single_observation_space.shape)
         self._diag: dict[str, np.ndarray] = {}
+        self._L_world = np.zeros((num_envs, 3))
         self._autoreset = np.zeros(num_envs, dtype=bool)
 
     @property
@@ -263,9 +264,13 @@ class DualArmDetumbleVectorEnv(VectorEnv):
             self._tracker.reset(mask)
 
     def _restart(self, mask: np.ndarray) -> None:
-        """Put the envs of mask at their starting states and refresh their observation and diagnostics."""
+        """Put the envs of mask at their starting states and refresh their observation and diagnostics.
+
+        Only the restarted envs are measured when the others' measures are current (the same-step reset of
+        ``envs.sb3``: a few envs of the batch); each env's measure is its own, so the numbers are the same.
+        """
         self._set_start(mask)
-        diag, L_world = self._measure()
+        diag, L_world = self._measure() if mask.all() or not self._diag else self._measure_rows(np.flatnonzero(mask))
         self._L0[mask] = L_world[mask]
         self._f_prev[mask] = diag["transverse_fraction"][mask]
         self._update_obs(mask, diag)
@@ -278,8 +283,20 @@ class DualArmDetumbleVectorEnv(VectorEnv):
         m = batched.spin_report(self.model, s, self._fr)
         diag = {"time": self._steps * self.control_dt, "transverse_fraction": m.transverse_fraction,
                 "momentum_angle": m.momentum_angle, "weld_pos": m.weld_pos, "weld_rot": m.weld_rot}
-        self._diag = diag
+        self._diag, self._L_world = diag, m.momentum
         return diag, m.momentum
+
+    def _measure_rows(self, idx: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """``_measure`` with only the envs idx measured again (the others keep their last measures)."""
+        m = batched.spin_report(self.model, self._s.rows(idx))
+        diag = {k: v.copy() for k, v in self._diag.items()}
+        diag["time"] = self._steps * self.control_dt
+        for key in ("transverse_fraction", "momentum_angle", "weld_pos", "weld_rot"):
+            diag[key][idx] = getattr(m, key)
+        L_world = self._L_world.copy()
+        L_world[idx] = m.momentum
+        self._diag, self._L_world = diag, L_world
+        return diag, L_world
 
     def _update_obs(self, mask: np.ndarray, diag: dict[str, np.ndarray]) -> None:
         s = self._s

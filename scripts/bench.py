@@ -171,6 +171,61 @@ def bench_tracker(args, ctx: Context) -> dict:
     return out
 
 
+@section("main_job")
+def bench_main_job(args, ctx: Context) -> dict:
+    """The main job (``track.py --case C``, no video, in this process) against its physics floor in the same run.
+
+    Floor: the whole run, maneuver and coast, as plant timesteps of one ``mj_step`` each (Case 1: 240,000 x 0.5 ms),
+    timed before and after the jobs. The job runs twice: at the default coast step and at the plant's own
+    (``--coast-dt 0.0005``), with the accuracy figures of both (issue 29's targets: ratio <= 0.65; transverse
+    fraction and tracking error within 10 %, weld residual <= 1e-9 m, momentum drift <= 1e-10 at the default).
+    """
+    import json as jsonlib
+    import tempfile
+    from pathlib import Path
+
+    from mjdetumble.model.cases import packaged_cases
+    from mjdetumble.sim.plant import Plant
+    from mjdetumble.studies import tracking
+    from mjdetumble.studies.jobs import track as job
+
+    case = ctx.case
+    if case.name not in packaged_cases():
+        print("  (main job skipped: a packaged case only, its shipped plan)")
+        return {"run": "skipped: not a packaged case"}
+    plant = Plant()
+    plant.set_state(ctx.state)
+    d = tracking.TrackOptions()
+    n_floor = round((case.duration + d.coast) / plant.timestep)
+
+    def floor() -> float:
+        return n_floor * per_call(lambda: plant.advance(100), number=20, repeat=args.repeat) / 100
+
+    out = {"floor_steps": n_floor, "floor_before_s": floor()}
+    keys = ("transverse_fraction", "tracking_error_deg_s", "weld_residual_m", "momentum_drift")
+    for label, coast_dt in (("default", d.coast_dt), ("plant_step", tracking.PAPER_COAST_DT)):
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            rc = job.run(case=case.name, out=Path(tmp) / "run", coast_dt=coast_dt, quiet=True)
+            wall = time.perf_counter() - t0
+            m = jsonlib.loads((Path(tmp) / "run" / "metrics.json").read_text()) if rc == 0 else {}
+        out[label] = {"coast_dt_s": coast_dt, "exit": rc, "wall_s": wall, **{k: m.get(k) for k in keys}}
+    out["floor_after_s"] = floor()
+    fl = 0.5 * (out["floor_before_s"] + out["floor_after_s"])
+    out["floor_s"] = fl
+    for label in ("default", "plant_step"):
+        out[label]["x_floor"] = out[label]["wall_s"] / fl
+    out["target_x_floor"] = 0.65
+    out["meets_target"] = bool(out["default"]["x_floor"] <= 0.65)
+    print(f"  floor {n_floor} x mj_step: {out['floor_before_s']:.2f} s before, {out['floor_after_s']:.2f} s after the runs")
+    for label in ("default", "plant_step"):
+        r = out[label]
+        print(f"  {label:10s} coast step {r['coast_dt_s']:g} s: {r['wall_s']:.2f} s = {r['x_floor']:.3f} x floor; "
+              + ", ".join(f"{k} {r[k]:.3g}" for k in keys if r[k] is not None))
+    print(f"  target <= 0.65 x floor at the default: {'ok' if out['meets_target'] else 'MISSED'}")
+    return out
+
+
 @section("planner")
 def bench_planner(args, ctx: Context) -> dict:
     """Wall time and rollouts to J < goal for the paper's PSO and for Gauss-Newton on the case, same run."""
@@ -260,6 +315,24 @@ def _bench_vector_env(args, ctx: Context, *, fast_steps_per_s: float) -> dict:
         print(f"  vector N={n:5d} {r['steps_per_s']:9.0f} env steps/s  {r['x_single_fast']:7.1f} x single fast  "
               f"1 env step = {r['env_step_x_mj_step']:6.1f} x mj_step  ({r['episode_ends']} episode ends in {r['steps']} steps)",
               flush=True)
+    if 256 in args.vec_sizes:  # the SB3 adapter's same-step resets against the env alone, same actions, same run
+        from envs.benchmark import adapter_steps_per_second
+
+        steps = max(5, min(200, args.vec_env_steps // 256))
+        pair = []
+        for _ in range(3):  # alternated, the median ratio kept (a shared machine drifts)
+            alone = vector_steps_per_second(gym.make_vec(envs.ENV_ID, num_envs=256, vectorization_mode="vector_entry_point",
+                                                         case=ctx.case), steps=steps)
+            through = adapter_steps_per_second(gym.make_vec(envs.ENV_ID, num_envs=256,
+                                                            vectorization_mode="vector_entry_point", case=ctx.case), steps=steps)
+            pair.append((through["steps_per_s"] / alone["steps_per_s"], alone, through))
+        ratio, alone, through = sorted(pair, key=lambda p: p[0])[1]
+        out["adapter_N256"] = {"env_steps_per_s": alone["steps_per_s"], "adapter_steps_per_s": through["steps_per_s"],
+                               "x_env": ratio, "overhead": 1.0 - ratio, "target_overhead": 0.15,
+                               "episode_ends": through["episode_ends"]}
+        print(f"  SB3 adapter N=256 {through['steps_per_s']:9.0f} env steps/s against {alone['steps_per_s']:.0f} alone: "
+              f"overhead {100 * (1 - ratio):.1f} % (median of 3 pairs; target <= 15 %: "
+              f"{'ok' if 1 - ratio <= 0.15 else 'MISSED'}; {through['episode_ends']} same-step resets)", flush=True)
     if batched.COMPILED and 256 in args.vec_sizes:  # the numpy fallback in the same run
         batched.set_backend("numpy")
         try:

@@ -229,3 +229,29 @@ def test_clip_and_saturation_match_the_single_env(case1):
         np.testing.assert_allclose(ov[0], os_, rtol=0, atol=1e-9)
         assert rv[0] == pytest.approx(rs, abs=1e-9)
     assert iv["_saturated"].all() and iv["saturated"].any() and np.all(np.abs(iv["torque"]) <= 2.0)
+
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_a_masked_reset_measures_only_the_reset_envs_with_the_same_numbers(backend):
+    """Issue 29 item 2: a reset of some envs (the SB3 adapter's same-step reset) measures those alone, to the same bits."""
+    from mjdetumble.analytic import batched
+
+    was = batched.backend()
+    batched.set_backend(backend)
+    try:
+        venv = DualArmDetumbleVectorEnv(5, tumble_noise=0.2, **_RELAXED)
+        venv.reset(seed=3)
+        for k in range(3):
+            venv.step(_smooth(k, 5))
+        mask = np.array([True, False, True, False, False])
+        obs, info = venv.reset(options={"reset_mask": mask})
+        partial = {k: v.copy() for k, v in venv._diag.items()}
+        L_partial = venv._L_world.copy()
+        full, L_full = venv._measure()  # every env measured again
+        for k in full:
+            np.testing.assert_array_equal(partial[k], full[k], err_msg=k)
+        np.testing.assert_array_equal(L_partial, L_full)
+        np.testing.assert_array_equal(venv._L0[mask], L_full[mask])
+        assert np.array_equal(info["_transverse_fraction"], mask)
+    finally:
+        batched.set_backend(was)
