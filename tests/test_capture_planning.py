@@ -108,7 +108,7 @@ def test_the_failure_categories(model, capture1):
     out = CP.plan_capture(model, narrow, options=CP.CaptureOptions(**quick))
     assert out.category == CP.UNREACHABLE and {a.range_deg for a in out.attempts} == {15.0}
     assert [a.start for a in out.attempts][:2] == ["brake", "natural"]  # then slower brakes (the second pass)
-    assert [a.start_term_s for a in out.attempts[2:]] == [12.0, 8.0]  # the slowest brakes that hold, slowest first
+    assert [a.start_term_s for a in out.attempts[2:]] == [1.5, 2.0]  # the next slower brakes that hold
     assert out.to_json()["cost"] > 1e-8
     out = CP.plan_capture(model, capture1, options=CP.CaptureOptions(budget_s=0.05, **quick))
     assert out.category == CP.BUDGET and out.message.startswith(CP.BUDGET)

@@ -9,7 +9,7 @@
 2. **Attempts**, cheapest first, in blocks: the first block has, for each range of the ladder (the case's
    ``range_deg``, then multiples of it up to the maximum range, ``CaptureOptions.range_factors``), the brake
    family at the hold test's brake time, and at the widest range the natural start too; later blocks retry
-   the ladder with slower brakes that also hold (slowest first). Each block runs in two passes: first every
+   the ladder with slower brakes that also hold. Each block runs in two passes: first every
    point's quick screen (the local start pool: if none of its trajectories stays regular, the point is
    skipped) and Gauss-Newton from the gentle starts; then, where the gentle starts came within
    ``widen_above`` of the goal (and always at the widest range), Gauss-Newton from the wide starts. The
@@ -77,7 +77,7 @@ class CaptureOptions:
             (docs/planning.md, "Captures"): a plan at 5.2e-3 went unstable in MuJoCo; one at 1.5e-2 tracked to a
             final transverse fraction of 7.8e-7 (but 1.3e-4 deg/s of tracking error); with 0.02 seed 0 lost
             that capture (28 of 32 planned). The paper's cases start at 0.12 and 0.040.
-        more_brakes: after the first block, slower brakes that hold to try the ladder with again, slowest first (``_blocks``).
+        more_brakes: after the first block, slower brakes that hold to try the ladder with again (``_blocks``).
         widen_above: below the widest range, a gentle start that ends above this J goes to the next range at once
             (J 0.1-0.8 on the suite's range-limited captures; plans that converge pass 1e-2 within a few iterations).
         dt: the rollout step, s.
@@ -206,8 +206,9 @@ def _blocks(model, case, state, hold: HoldResult, ladder: list[float], options: 
 
     The first block: every range of the ladder with the hold test's planning brake, and the other starts at the
     widest. Then, for up to ``options.more_brakes`` slower brakes that also hold (checked here, as the hold test
-    does), slowest first, the ladder again: on the suite's Case 2 captures a slower brake leaves the maneuver the
-    torque it needs (seed 0: the 12 s brake planned captures 2 and 6 after faster ones stalled).
+    does), the ladder again: on the suite's Case 2 captures a slower brake leaves the maneuver the torque it needs.
+    (Slowest first was tried: seed 0's capture 6 planned in 58 s instead of 97 s, seed 1's capture 12 ran out of
+    time instead of planning at 6 s; dropped.)
     Blocks are generated lazily (a slower brake's trial is rolled out only if the search gets that far).
     """
     first = []
@@ -221,8 +222,7 @@ def _blocks(model, case, state, hold: HoldResult, ladder: list[float], options: 
     limit = selected_limit(case, torque_limit)
     tried = {t.brake_s: t for t in hold.trials}  # the hold test's trials are not rolled out again
     found = 0
-    # slowest first: the first block had the fastest gentle brake; the slowest leaves the maneuver the most torque
-    for tb in sorted((t for t in BRAKE_TIMES if hold.plan_brake_s < t < case.duration), reverse=True):
+    for tb in (t for t in BRAKE_TIMES if hold.plan_brake_s < t < case.duration):
         tr = tried.get(tb) or brake_trial(model, case, state, tb, limit=limit)
         if not (tr.regular and tr.within_limit):
             continue

@@ -18,7 +18,9 @@ runner, ``records`` (one per capture: ``name``, ``case``, ``index``, ``holdable`
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import io
 import json
 import math
 from pathlib import Path
@@ -60,9 +62,11 @@ def track_trial(spec: tuple) -> dict:
     case_file, plan_file, out = spec
     from mjdetumble.studies.jobs import track  # the MuJoCo side, imported in the worker only
 
-    code = track.run(case_file=case_file, plan=plan_file, out=out, quiet=True)
+    said, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(said), contextlib.redirect_stderr(err):  # the suite prints one line per capture
+        code = track.run(case_file=case_file, plan=plan_file, out=out, quiet=True)
     if code != 0:
-        raise RuntimeError(f"track.py exited {code} on {plan_file}")
+        raise RuntimeError(f"track.py exited {code} on {plan_file}: {err.getvalue().strip()[-300:]}")
     return json.loads((Path(out) / "metrics.json").read_text())
 
 
