@@ -180,6 +180,8 @@ def bench_main_job(args, ctx: Context) -> dict:
     (``--coast-dt 0.0005``), with the accuracy figures of both (issue 29's targets: ratio <= 0.65; transverse
     fraction and tracking error within 10 %, weld residual <= 1e-9 m, momentum drift <= 1e-10 at the default).
     """
+    import contextlib
+    import io
     import json as jsonlib
     import tempfile
     from pathlib import Path
@@ -199,25 +201,27 @@ def bench_main_job(args, ctx: Context) -> dict:
     n_floor = round((case.duration + d.coast) / plant.timestep)
 
     def floor() -> float:
-        return n_floor * per_call(lambda: plant.advance(100), number=20, repeat=args.repeat) / 100
+        return n_floor * per_call(lambda: plant.advance(100), number=100, repeat=3) / 100  # 30,000 steps, best third
 
-    out = {"floor_steps": n_floor, "floor_before_s": floor()}
+    floors = [floor()]
+    out = {"floor_steps": n_floor}
     keys = ("transverse_fraction", "tracking_error_deg_s", "weld_residual_m", "momentum_drift")
     for label, coast_dt in (("default", d.coast_dt), ("plant_step", tracking.PAPER_COAST_DT)):
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
-            rc = job.run(case=case.name, out=Path(tmp) / "run", coast_dt=coast_dt, quiet=True)
+            with contextlib.redirect_stdout(io.StringIO()):
+                rc = job.run(case=case.name, out=Path(tmp) / "run", coast_dt=coast_dt, quiet=True)
             wall = time.perf_counter() - t0
             m = jsonlib.loads((Path(tmp) / "run" / "metrics.json").read_text()) if rc == 0 else {}
-        out[label] = {"coast_dt_s": coast_dt, "exit": rc, "wall_s": wall, **{k: m.get(k) for k in keys}}
-    out["floor_after_s"] = floor()
-    fl = 0.5 * (out["floor_before_s"] + out["floor_after_s"])
-    out["floor_s"] = fl
-    for label in ("default", "plant_step"):
-        out[label]["x_floor"] = out[label]["wall_s"] / fl
+        floors.append(floor())  # the floor on either side of each run: the machine's speed drifts
+        fl = 0.5 * (floors[-2] + floors[-1])
+        out[label] = {"coast_dt_s": coast_dt, "exit": rc, "wall_s": wall, "floor_s": fl, "x_floor": wall / fl,
+                      **{k: m.get(k) for k in keys}}
+    out["floors_s"] = floors
     out["target_x_floor"] = 0.65
     out["meets_target"] = bool(out["default"]["x_floor"] <= 0.65)
-    print(f"  floor {n_floor} x mj_step: {out['floor_before_s']:.2f} s before, {out['floor_after_s']:.2f} s after the runs")
+    print(f"  floor {n_floor} x mj_step, timed before, between and after the runs: "
+          + ", ".join(f"{f:.2f}" for f in floors) + " s")
     for label in ("default", "plant_step"):
         r = out[label]
         print(f"  {label:10s} coast step {r['coast_dt_s']:g} s: {r['wall_s']:.2f} s = {r['x_floor']:.3f} x floor; "
