@@ -66,7 +66,7 @@ def _parser() -> argparse.ArgumentParser:
     add("--coast", type=flags.nonnegative_float, default=DEFAULT_COAST,
         help=f"seconds simulated after tf, joints locked (default {DEFAULT_COAST:g})")
     add("--coast-dt", type=flags.positive_float, default=tracking.TrackOptions.coast_dt,
-        help=f"plant timestep of the locked coast, s (default {tracking.TrackOptions.coast_dt:g}; "
+        help=f"longest plant timestep of the locked coast, s (default {tracking.TrackOptions.coast_dt:g}; "
              f"{tracking.PAPER_COAST_DT:g}: the plant's own, as the reproduction runs)")
     add("--until", type=flags.positive_float, help="stop every trial at this time, s (a preview; the summary covers what ran)")
     add("--no-bound", action="store_true", help="skip the first-order worst-case bound (65 rollouts)")

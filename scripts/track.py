@@ -53,8 +53,8 @@ def _parser() -> argparse.ArgumentParser:
     add("--coast", type=flags.nonnegative_float, default=d.coast,
         help=f"seconds simulated after tf, joints locked (default {d.coast:g})")
     add("--coast-dt", type=flags.positive_float, default=d.coast_dt,
-        help=f"plant timestep of the locked coast, s (default {d.coast_dt:g}; {tracking.PAPER_COAST_DT:g}: the plant's own, "
-             "as the reproduction runs; docs/tracking.md, 'The coast step')")
+        help=f"longest plant timestep of the locked coast, s (default {d.coast_dt:g}; {tracking.PAPER_COAST_DT:g}: the plant's "
+             "own, as the reproduction runs; --mode pd always coasts at the plant's own; docs/tracking.md, 'The coast step')")
     add("--inertia-error", type=below_one, default=0.0,
         help="perturb the PLANT's masses and inertias by up to this relative error in [0, 1), e.g. 0.03; "
              "planner and controller keep the nominal model (default 0)")

@@ -237,3 +237,16 @@ def test_a_plan_through_ill_conditioned_configurations_is_refused(model):
     strict = CP.plan_capture(model, case, options=CP.CaptureOptions(min_sigma_ratio=0.5, **quick))
     assert not strict.success and strict.category == CP.UNREACHABLE and "ill-conditioned" in strict.message
     assert strict.attempts[0].status.startswith("ill-conditioned")
+
+
+def test_the_gentle_starts_of_every_range_run_before_any_wide_start(model, capture1):
+    """The two passes of a block: each point's gentle starts first, then the wide starts; rollouts counted once each."""
+    few = dict(max_iter=2, restarts=1, wide_restarts=1, final_wide_restarts=1, final_global_restarts=0, more_brakes=0,
+               widen_above=10.0, skip_below=0.0)  # (every gentle start "comes close": each point gets its wide stage)
+    narrow = dataclasses.replace(capture1, max_range_rad=math.radians(30))  # the ladder 15, 30 deg
+    out = CP.plan_capture(model, narrow, options=CP.CaptureOptions(**few))
+    points = [(a.range_deg, a.start) for a in out.attempts]
+    first = points[: len(set(points))]
+    assert len(set(first)) == len(first) and len(set(points)) >= 2  # every point once, before any repeats
+    assert points[len(first):] == [p for p in first if p in points[len(first):]]  # then the wide pass, in the same order
+    assert out.to_json()["rollouts"] == sum(a.rollouts for a in out.attempts) > 0

@@ -138,8 +138,25 @@ def test_the_coast_at_its_own_timestep_matches_the_plant_timestep(model, case1, 
     np.testing.assert_allclose(coarse.omega_world, fine.result.omega_world, rtol=0, atol=1e-4 * np.abs(coarse.omega_world).max())
     assert m["transverse_fraction"] == pytest.approx(fine.metrics["transverse_fraction"], rel=0.1)
     assert m["weld_residual_m"] <= 1e-9 and m["momentum_drift"] <= 1e-9
-    with pytest.raises(tracking.TrackingError, match="coast event"):  # 0.003 s does not divide the 0.05 s lock period
-        tracking.loop.schedule(locked.reference, tracking.TrackOptions(coast=4.0, coast_dt=0.003), timestep=0.0005)
+    # coast_dt is the longest step: the run takes the longest multiple of 0.5 ms up to it that divides every coast event
+    sched = tracking.loop.schedule
+    ref = locked.reference
+    assert sched(ref, tracking.TrackOptions(coast=4.0, coast_dt=0.003), timestep=0.0005).k_coast == 5  # 2.5 ms divides 50 ms
+    assert sched(ref, tracking.TrackOptions(coast=4.0, coast_dt=0.00075), timestep=0.0005).k_coast == 1
+    assert sched(ref, tracking.TrackOptions(coast=4.0, coast_dt=1.0), timestep=0.0005).k_coast == 100  # the lock period
+    assert sched(ref, tracking.TrackOptions(coast=4.001), timestep=0.0005).k_coast == 2  # the end at 4.001 s: 1 ms
+    assert sched(ref, tracking.TrackOptions(coast=0.0), timestep=0.0005).k_coast == 1
+    assert sched(ref, tracking.TrackOptions(coast=4.0, mode="pd"), timestep=0.0005).k_coast == 1  # the servos: 0.5 ms
+    early = tracking.run_case(short, locked.plan, model=model, options=tracking.TrackOptions(stop_time=1.0))
+    assert early.metrics["coast_timestep_s"] is None  # no coast ran
+
+
+def test_pd_mode_coasts_at_the_plant_step(model, locked):
+    """The PD servos' damping is integrated inside each step: at 2 ms the locked coast went unstable (drift 1.3)."""
+    pd = tracking.run_case(locked.case, locked.plan, model=model, options=tracking.TrackOptions(coast=2.0, mode="pd"))
+    m = pd.metrics
+    assert m["coast_timestep_s"] == pytest.approx(0.0005)
+    assert m["momentum_drift"] <= 1e-6 and m["weld_residual_m"] <= 1e-8
 
 
 def test_pd_baseline_runs_on_servos(model, case1, plan1, first_seconds):
@@ -187,9 +204,8 @@ def test_perturbation_changes_the_plant_only(model, case1, plan1):
         (dict(coast=0.00025), "coast"),
         (dict(start_control_dt=0.0007), "start control period"),
         (dict(start_control_s=-1.0), "start_control_s"),
-        (dict(coast_dt=0.00075), "coast timestep"),  # not a whole number of plant steps
-        (dict(coast_dt=0.1), "coast_dt"),  # longer than the lock's control period
         (dict(coast_dt=-0.002), "coast_dt"),
+        (dict(coast_dt=float("nan")), "coast_dt"),
     ],
 )
 def test_bad_options_are_rejected(opts, match):

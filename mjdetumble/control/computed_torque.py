@@ -90,7 +90,12 @@ class ComputedTorque:
         self.kd = np.broadcast_to(np.asarray(kd, float), self.selected.shape).copy()
         if not (np.all(self.kp > 0) and np.all(self.kd > 0)):
             raise ValueError("gains K_P and K_D must be positive")
-        self.compiled = batched.backend() == "numba" if compiled is None else bool(compiled and batched.COMPILED)
+        self.compiled = batched.backend() == "numba" if compiled is None else bool(compiled)
+        if self.compiled:
+            try:
+                from mjdetumble.analytic import batched_numba  # noqa: F401
+            except ImportError as exc:
+                raise ValueError(f"compiled=True needs numba ({exc})") from exc
 
     def __call__(
         self, theta: np.ndarray, nu: np.ndarray, theta_d: np.ndarray, theta_d_dot: np.ndarray, theta_d_ddot: np.ndarray

@@ -31,7 +31,7 @@ from mjdetumble.model.params import N_JOINTS, Model
 from mjdetumble.planning.continuation import continuation, replan, warm_start
 from mjdetumble.planning.trajectory import JointTrajectories, is_locked
 from mjdetumble.studies.replan.options import ReplanError, ReplanOptions, ridge_for
-from mjdetumble.studies.tracking.options import start_steps
+from mjdetumble.studies.tracking.options import coast_steps, start_steps
 from mjdetumble.util.timing import whole_steps
 
 
@@ -158,11 +158,8 @@ class _Loop:
         self.n_tf = whole_steps(case.duration, ts, "maneuver duration", error=ReplanError)
         self.n_end = whole_steps(track.end_time(case.duration), ts, "end time", error=ReplanError)
         # the locked coast at its own timestep (TrackOptions.coast_dt), as in the open-loop tracker
-        self.k_coast = whole_steps(track.coast_dt, ts, "coast timestep", error=ReplanError) if track.coast_dt else 1
-        for n, name in ((self.k_lock, "lock control period"), (self.k_rec, "sample interval"),
-                        (max(self.n_end - self.n_tf, 0), "coast")):
-            if n % self.k_coast:
-                raise ReplanError(f"the {name} must be a whole number of coast timesteps ({track.coast_dt:g} s)")
+        after = self.n_end - self.n_tf
+        self.k_coast = coast_steps(track, timestep=ts, offsets=(self.k_lock, self.k_rec, after) if after > 0 else ())
         self.replan_steps = [whole_steps(t, ts, "re-plan time", error=ReplanError) for t in options.replan_at]
         for n, name in [(self.k_id, "identification sample interval"), (self.n_tf, "maneuver duration")] + [
             (n, f"re-plan time {n * ts:g} s") for n in self.replan_steps

@@ -21,6 +21,7 @@ from mjdetumble.studies.tracking.options import (
     DEFAULT_OPTIONS,
     TrackingError,
     TrackOptions,
+    coast_steps,
     end_steps,
     maneuver_control_steps,
     start_steps,
@@ -45,7 +46,7 @@ class Schedule:
 
     Attributes:
         timestep: plant timestep, s.
-        k_coast: plant steps per coast step (``TrackOptions.coast_dt``; 1: the plant's own timestep).
+        k_coast: plant steps per physics step of the coast (``options.coast_steps``; 1: the plant's own timestep).
         n_maneuver: tf, plant steps.  n_end: end of the run, plant steps.
         k_control: control period of the maneuver (after its start phase), steps.  k_lock: of the lock, steps.
         steps: (e,) the events' plant steps, increasing.  t: (e,) their times, s.
@@ -103,12 +104,7 @@ def schedule(reference: Reference, options: TrackOptions, *, timestep: float, fr
     else:
         nxt = ctrl
     hold_steps[np.searchsorted(events, ctrl)] = nxt - ctrl
-    k_coast = whole_steps(options.coast_dt, ts, "coast timestep", error=TrackingError) if options.coast_dt else 1
-    off = (events[events > n_man] - n_man) % k_coast
-    if off.any():
-        raise TrackingError(f"coast_dt = {options.coast_dt:g} s must divide every coast event's time after tf (lock period "
-                            f"{options.lock_control_dt:g} s, sample interval {options.sample_dt:g} s, frame interval, "
-                            f"coast {options.coast:g} s): t = {(n_man + off.nonzero()[0][0]) * ts:g} s is not on its grid")
+    k_coast = coast_steps(options, timestep=ts, offsets=events[events > n_man] - n_man)
     theta_d, theta_d_dot, theta_d_ddot = reference.on_steps(events, ts, n_man)
     return Schedule(
         timestep=ts, k_coast=k_coast, n_maneuver=n_man, n_end=n_end, k_control=k_ctrl, k_lock=k_lock, steps=events, t=events * ts,

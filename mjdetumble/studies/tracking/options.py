@@ -50,10 +50,12 @@ class TrackOptions:
         lock_control_dt: control period of the lock after tf, s (holding a steady spin needs no more).
         sample_dt: interval of the recorded histories and diagnostics, s.
         coast: time simulated after tf with the joints locked, s (0 or a multiple of the plant timestep).
-        coast_dt: the plant timestep during the coast, s (None: the plant's own, 0.5 ms, as in the maneuver:
-            ``PAPER_COAST_DT``, what the reproduction runs); a whole multiple of
-            the plant timestep that divides the lock period, the sample interval, the frame interval and the
-            coast. With the joints locked the system turns as one rigid body (docs/tracking.md, "The coast step").
+        coast_dt: the longest plant timestep of the coast, s (None, or ``PAPER_COAST_DT`` = 0.5 ms: the plant's
+            own, as in the maneuver, what the reproduction runs). The coast runs at the longest whole multiple
+            of the plant timestep up to it that divides every coast event (lock period, samples, frames, the
+            end; ``coast_steps``), and at the plant's own in ``"pd"`` mode (the servos' damping is integrated
+            inside each step: unstable at 2 ms). With the joints locked the system turns as one rigid body
+            (docs/tracking.md, "The coast step"); metrics record the step that ran.
         mode: ``"computed_torque"`` (the paper's law) or ``"pd"`` (servo baseline).
         hold: ``"predictive"`` or ``"zoh"`` (see ``control.SampledHold``; computed torque only).
         reference_dt: grid step of the planned rollout the base rate is compared with, s.
@@ -88,8 +90,8 @@ class TrackOptions:
                 raise TrackingError(f"{name} must be a positive number of seconds, got {v}")
         if not (math.isfinite(self.coast) and self.coast >= 0):
             raise TrackingError(f"coast must be >= 0 s, got {self.coast}")
-        if self.coast_dt is not None and not (math.isfinite(self.coast_dt) and 0 < self.coast_dt <= self.lock_control_dt):
-            raise TrackingError(f"coast_dt must lie in (0, lock_control_dt = {self.lock_control_dt:g}] s, got {self.coast_dt}")
+        if self.coast_dt is not None and not (math.isfinite(self.coast_dt) and self.coast_dt > 0):
+            raise TrackingError(f"coast_dt must be a positive number of seconds, got {self.coast_dt}")
         if self.stop_time is not None and not (math.isfinite(self.stop_time) and self.stop_time > 0):
             raise TrackingError(f"stop_time must be positive, got {self.stop_time}")
 
@@ -105,8 +107,6 @@ class TrackOptions:
         start_steps(self, timestep=timestep)
         whole_steps(self.lock_control_dt, timestep, "lock control period", error=TrackingError)
         whole_steps(self.sample_dt, timestep, "sample interval", error=TrackingError)
-        if self.coast_dt is not None:
-            whole_steps(self.coast_dt, timestep, "coast timestep", error=TrackingError)
         end_steps(self, timestep=timestep, duration=duration)
 
     def end_time(self, duration: float) -> float:
@@ -158,6 +158,27 @@ def maneuver_control_steps(options: TrackOptions, *, timestep: float, n_maneuver
     n_start, k_start = start_steps(options, timestep=timestep)
     n_start = min(n_start, n_maneuver)
     return np.concatenate([np.arange(0, n_start, k_start), np.arange(n_start, n_maneuver, k_ctrl)]).astype(int)
+
+
+def coast_steps(options: TrackOptions, *, timestep: float, offsets) -> int:
+    """Plant timesteps per physics step of the coast: the longest k <= coast_dt / timestep dividing every offset.
+
+    Args:
+        options: the run's options (``coast_dt``, ``mode``).
+        timestep: the plant timestep, s.
+        offsets: the coast's events as plant steps after tf (empty: no coast runs, 1).
+
+    Returns:
+        k >= 1 (1: the plant's own timestep; always 1 in ``"pd"`` mode).
+    """
+    offsets = [int(n) for n in offsets if int(n) > 0]
+    if not options.coast_dt or options.mode == "pd" or not offsets:
+        return 1
+    g = math.gcd(*offsets)
+    k = max(1, int(math.floor(options.coast_dt / timestep + 1e-9)))
+    while g % k:
+        k -= 1
+    return k
 
 
 def end_steps(options: TrackOptions, *, timestep: float, duration: float) -> int:

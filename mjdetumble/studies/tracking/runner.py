@@ -174,7 +174,8 @@ def run(
         case=s.case.name, case_digest=s.case.digest, model_digest=s.model.digest(), plant_model_digest=s.plant_model.digest(),
         inertia_error=s.inertia_error, seed=s.seed, planned_cost=s.plan.cost, kp=s.case.tracker["kp"], kd=s.case.tracker["kd"],
         lock_control_dt_s=s.options.lock_control_dt, coast_s=s.options.coast,
-        plant_timestep_s=s.plant.timestep, coast_timestep_s=s.plant.timestep * result.coast_steps,
+        plant_timestep_s=s.plant.timestep,
+        coast_timestep_s=s.plant.timestep * result.coast_steps if result.t[-1] > s.case.duration + 1e-9 else None,
         **start_phase(s.options, timestep=s.plant.timestep),
     )
     return CaseRun(case=s.case, plan=s.plan, reference=s.reference, result=result, metrics=met, plant_model=s.plant_model)
