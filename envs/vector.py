@@ -38,6 +38,8 @@ _STEP_KEYS = ("reward_progress", "reward_ctrl", "reward_termination", "torque", 
               "closure_drift", "velocity_drift", "momentum_drift")
 
 
+_MEASURES = ("transverse_fraction", "momentum_angle", "weld_pos", "weld_rot")  # the per-env measures of batched.spin_report
+
 class DualArmDetumbleVectorEnv(VectorEnv):
     """N copies of ``DualArmDetumble-v0`` stepped together on the analytic closed-chain model.
 
@@ -281,8 +283,7 @@ class DualArmDetumbleVectorEnv(VectorEnv):
         if self._fr is None and not batched.COMPILED:
             self._fr = K.forward(self.model, s.theta)  # kept for the next step's first RK4 stage
         m = batched.spin_report(self.model, s, self._fr)
-        diag = {"time": self._steps * self.control_dt, "transverse_fraction": m.transverse_fraction,
-                "momentum_angle": m.momentum_angle, "weld_pos": m.weld_pos, "weld_rot": m.weld_rot}
+        diag = {"time": self._steps * self.control_dt, **{key: getattr(m, key) for key in _MEASURES}}
         self._diag, self._L_world = diag, m.momentum
         return diag, m.momentum
 
@@ -291,7 +292,7 @@ class DualArmDetumbleVectorEnv(VectorEnv):
         m = batched.spin_report(self.model, self._s.rows(idx))
         diag = {k: v.copy() for k, v in self._diag.items()}
         diag["time"] = self._steps * self.control_dt
-        for key in ("transverse_fraction", "momentum_angle", "weld_pos", "weld_rot"):
+        for key in _MEASURES:
             diag[key][idx] = getattr(m, key)
         L_world = self._L_world.copy()
         L_world[idx] = m.momentum

@@ -60,8 +60,12 @@ def computed_torque(
         (..., 8) joint torques u2, N m, in the order of ``selected``.
     """
     idx = joint_index(np.asarray(selected))
-    B22 = B[..., idx[:, None], idx]
-    v = theta_d_ddot + kd * (theta_d_dot - q2_dot) + kp * (theta_d - q2) - h[..., idx]
+    return law_on_blocks(h[..., idx], B[..., idx[:, None], idx], q2, q2_dot, theta_d, theta_d_dot, theta_d_ddot, kp=kp, kd=kd)
+
+
+def law_on_blocks(h2, B22, q2, q2_dot, theta_d, theta_d_dot, theta_d_ddot, *, kp, kd) -> np.ndarray:
+    """``computed_torque`` given the controlled joints' blocks h2 (..., 8) and B22 (..., 8, 8) only."""
+    v = theta_d_ddot + kd * (theta_d_dot - q2_dot) + kp * (theta_d - q2) - h2
     return np.linalg.solve(B22, v[..., None])[..., 0]
 
 
@@ -93,9 +97,10 @@ class ComputedTorque:
         self.compiled = batched.backend() == "numba" if compiled is None else bool(compiled)
         if self.compiled:
             try:
-                from mjdetumble.analytic import batched_numba  # noqa: F401
+                from mjdetumble.analytic.batched_numba import mixed_selected
             except ImportError as exc:
                 raise ValueError(f"compiled=True needs numba ({exc})") from exc
+            self._blocks = mixed_selected
 
     def __call__(
         self, theta: np.ndarray, nu: np.ndarray, theta_d: np.ndarray, theta_d_dot: np.ndarray, theta_d_ddot: np.ndarray
@@ -115,11 +120,9 @@ class ComputedTorque:
         """
         sel = self.selected
         if self.compiled:  # the same blocks of h and B, compiled (agree with the numpy path to roundoff)
-            from mjdetumble.analytic.batched_numba import mixed_selected
-
-            h2, B22 = mixed_selected(self.model, theta, nu, sel)
-            v = theta_d_ddot + self.kd * (theta_d_dot - nu[joint_index(sel)]) + self.kp * (theta_d - theta[sel]) - h2
-            return np.linalg.solve(B22, v)
+            h2, B22 = self._blocks(self.model, theta, nu, sel)
+            return law_on_blocks(h2, B22, theta[sel], nu[joint_index(sel)], theta_d, theta_d_dot, theta_d_ddot,
+                                 kp=self.kp, kd=self.kd)
         h, B = D.condensed(D.tree_terms(self.model, theta, nu))
         return computed_torque(
             h, B, sel, theta[sel], nu[joint_index(sel)], theta_d, theta_d_dot, theta_d_ddot, kp=self.kp, kd=self.kd

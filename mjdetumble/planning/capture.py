@@ -291,7 +291,8 @@ def plan_capture(
     for block in _blocks(model, case, state, hold, ladder, options, torque_limit):
         # two passes over the block: every point's gentle starts first (cheap, and they find most plans), then the
         # wide starts where the gentle ones came close enough (or at the widest range)
-        problems: dict[tuple, PlanProblem] = {}
+        problems: dict[tuple, PlanProblem] = {}  # the points the gentle pass ran, for their wide stage
+        gentle: dict[tuple, float] = {}  # their gentle starts' best J
         for k in range(2):
             for point in block:
                 r, start, tb, final = point
@@ -310,8 +311,7 @@ def plan_capture(
                     if point not in problems or len(stages(final)) < 2:
                         continue
                     problem, ts = problems[point], time.perf_counter()
-                    gentle = next(a for a in reversed(attempts) if (a.range_deg, a.start, a.start_term_s) == (r, start, tb))
-                    if not final and options.widen_above < gentle.cost < FAILED_COST:
+                    if not final and options.widen_above < gentle[point] < FAILED_COST:
                         continue  # far above the goal: the range is short (a singular gentle start says nothing)
                 rollouts0 = problem.rollouts
                 try:
@@ -322,6 +322,8 @@ def plan_capture(
                     return out_of_time(r)
                 attempts.append(Attempt(r, start, tb, p.cost, p.status, p.peak_torque_nm, time.perf_counter() - ts,
                                         problem.rollouts - (rollouts0 if k else 0)))
+                if k == 0:
+                    gentle[point] = p.cost
                 say(f"  {start} +-{r:g} deg{' (wide starts)' if k else ''}: J = {p.cost:.2e} ({p.status}, "
                     f"{attempts[-1].wall_s:.1f} s)")
                 if p.cost < goal and p.feasible and options.min_sigma_ratio > 0:
