@@ -16,7 +16,7 @@ import numpy as np
 
 from mjdetumble.analytic import batched_numba_core as C
 from mjdetumble.analytic import kinematics as K
-from mjdetumble.model.params import BETA_END, N_BODIES, N_JOINTS, TARGET, Model
+from mjdetumble.model.params import BETA_END, N_BODIES, N_JOINTS, TARGET, Model, load_model
 
 _NV = 6 + N_JOINTS
 _JIT = C.JIT
@@ -498,4 +498,14 @@ def advance_packed(model: Model, Y: np.ndarray, tau: np.ndarray, n: int, h: floa
     return reports
 
 
-__all__ = ["advance_packed", "constants", "measure_packed", "mixed_selected"]
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the tracker's kernel, ``mixed_selected``: ``make setup`` runs it once.
+
+    A fresh checkout compiles it at its first call (7.5 s measured; a fresh clone's first ``make demo``
+    reached its first frame after 24.5 s, against under 1 s once compiled). The values of this call (the
+    model at zero angles and rates) are not used.
+    """
+    mixed_selected(load_model(), np.zeros(N_JOINTS), np.zeros(_NV), np.arange(8))
+
+
+__all__ = ["advance_packed", "constants", "measure_packed", "mixed_selected", "warm_up"]
