@@ -35,7 +35,7 @@ from mjdetumble.analytic.spin import spin_measures
 from mjdetumble.analytic.state import NU_BASE_LINEAR
 from mjdetumble.model.cases import Case, load_case
 from mjdetumble.model.params import JOINT_NAMES, N_JOINTS, load_model
-from mjdetumble.planning.problem import Plan, PlanError
+from mjdetumble.planning.plan_file import Plan, PlanError
 from mjdetumble.sim.plant import Plant
 from mjdetumble.util.timing import whole_steps
 

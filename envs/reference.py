@@ -18,7 +18,8 @@ from mjdetumble.analytic.state import joint_index
 from mjdetumble.control.computed_torque import ComputedTorque, SampledHold, computed_torque
 from mjdetumble.model.cases import Case
 from mjdetumble.model.params import Model
-from mjdetumble.planning.problem import Plan, PlanError, PlanProblem, check_family, load_plan, shipped_plan_path
+from mjdetumble.planning.plan_file import Plan, PlanError
+from mjdetumble.planning.problem import PlanProblem, resolve_plan
 from mjdetumble.planning.trajectory import is_locked
 
 
@@ -37,17 +38,7 @@ def plan_for(case: Case, model: Model, plan: str | Path | Plan | None = None) ->
         PlanError: no plan shipped for the case, or the plan belongs to another case or model, or was made
             in another trajectory family than the case's (``[trajectory]``; ``planning.plan_file.check_family``).
     """
-    if isinstance(plan, Plan):
-        if plan.case_digest != case.digest or plan.model_digest != model.digest():
-            raise PlanError(f"plan for {plan.case!r} does not belong to case {case.name!r} on this model")
-        check_family(plan, PlanProblem.for_plan(model, case, plan).family, where=f"the plan for {plan.case!r}")
-        return plan
-    path = Path(plan) if plan is not None else shipped_plan_path(case.name)
-    if not path.is_file():
-        raise PlanError(
-            f"no plan for case {case.name!r} ({path}); make one with scripts/plan.py and pass plan=<file>"
-        )
-    return load_plan(path, case=case, model=model)
+    return resolve_plan(case, model, plan)[0]
 
 
 class PlanTracker:

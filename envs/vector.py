@@ -32,7 +32,7 @@ from mjdetumble.analytic.initial import initial_state
 from mjdetumble.analytic.state import NU_BASE_ANGULAR, NU_JOINTS
 from mjdetumble.model.cases import Case, load_case
 from mjdetumble.model.params import JOINT_NAMES, N_JOINTS, load_model
-from mjdetumble.planning.problem import Plan
+from mjdetumble.planning.plan_file import Plan
 
 _STEP_KEYS = ("reward_progress", "reward_ctrl", "reward_termination", "torque", "saturated", "termination_reason",
               "closure_drift", "velocity_drift", "momentum_drift")

@@ -131,7 +131,8 @@ def bench_dynamics(args, ctx: Context) -> dict:
 def bench_tracker(args, ctx: Context) -> dict:
     """Computed-torque update, plant step, and a short tracking run of the case's shipped plan (projected to a full run)."""
     from mjdetumble.control.computed_torque import ComputedTorque
-    from mjdetumble.planning.problem import PlanError, load_plan, shipped_plan_path
+    from mjdetumble.planning.plan_file import PlanError
+    from mjdetumble.planning.problem import resolve_plan
     from mjdetumble.sim.plant import Plant
     from mjdetumble.studies import tracking
 
@@ -148,7 +149,7 @@ def bench_tracker(args, ctx: Context) -> dict:
     }
     out = {k: {"us": 1e6 * v, "x_mj_forward": ctx.ratio(v)} for k, v in t.items()}
     try:
-        plan = load_plan(shipped_plan_path(case.name), case=case, model=model)
+        plan, _ = resolve_plan(case, model)
     except PlanError as exc:
         out["run"] = f"skipped: {exc}"
         print(f"  (tracking run skipped: {exc})")
@@ -267,7 +268,7 @@ def _bench_single_env(args, ctx: Context) -> dict:
     """Single env: default / fast / analytic presets under zero, reference and random actions."""
     from envs import ReferencePolicy, steps_per_second
     from envs.detumble import DualArmDetumbleEnv
-    from mjdetumble.planning.problem import PlanError
+    from mjdetumble.planning.plan_file import PlanError
 
     target = 200.0
     out = {}
@@ -368,11 +369,12 @@ def _bench_vector_env(args, ctx: Context, *, fast_steps_per_s: float) -> dict:
 @section("robustness")
 def bench_robustness(args, ctx: Context) -> dict:
     """Monte Carlo trials per second on 1 and 2 local worker processes, same trials, same run (target >= 1.7x on 2 cores)."""
-    from mjdetumble.planning.problem import PlanError, load_plan, shipped_plan_path
+    from mjdetumble.planning.plan_file import PlanError
+    from mjdetumble.planning.problem import resolve_plan
     from mjdetumble.studies.robustness import benchmark
 
     try:
-        plan = load_plan(shipped_plan_path(ctx.case.name), case=ctx.case, model=ctx.model)
+        plan, _ = resolve_plan(ctx.case, ctx.model)
     except PlanError as exc:
         print(f"  (robustness skipped: {exc})")
         return {"run": f"skipped: {exc}"}

@@ -29,7 +29,7 @@ import envs  # noqa: E402, F401  (registers DualArmDetumble-v0)
 from envs.detumble import DualArmDetumbleEnv  # noqa: E402
 from envs.reference import ReferencePolicy  # noqa: E402
 from mjdetumble.model.cases import CaseError  # noqa: E402
-from mjdetumble.planning.problem import PlanError  # noqa: E402
+from mjdetumble.planning.plan_file import PlanError  # noqa: E402
 from mjdetumble.util import flags  # noqa: E402
 from mjdetumble.util.outputs import run_main  # noqa: E402
 

@@ -27,61 +27,13 @@ Examples:
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from mjdetumble.studies.fuel import ROUTES  # noqa: E402
-from mjdetumble.studies.fuel.schema import field, flag_type  # noqa: E402
-from mjdetumble.studies.jobs.fuel import option_conflicts, routes_list, run  # noqa: E402
-from mjdetumble.util import flags  # noqa: E402
+from mjdetumble.studies.jobs.fuel import main  # noqa: E402
 from mjdetumble.util.outputs import run_main  # noqa: E402
 
-
-def _routes(text: str) -> str:
-    """The --routes type: the text, once every route is known and named once."""
-    try:
-        routes_list(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-    return text
-
-
-def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add = ap.add_argument
-    add("--case", action="append",
-        help="packaged case name or number, or a case file; repeat for several; 'all' = 1 and 2 (default all)")
-    add("--plan", type=flags.input_file,
-        help="route B's plan file (one --case only; default: the shipped plan of the case or its variant)")
-    add("--thrusters", type=flags.input_file,
-        help="thruster TOML overriding mjdetumble/model/data/thrusters.toml (same keys, any subset; docs/inputs.md)")
-    add("--max-torque", type=flag_type("pair.max_torque"),
-        help=f"override every pair's maximum torque, N m, in {field('pair.max_torque').range_text()} (default from the "
-             "thruster file: 8.5)")
-    add("--threshold", type=flag_type("stop.rate_threshold_deg_s"),
-        help=f"stop when the base rate is below this, deg/s, in {field('stop.rate_threshold_deg_s').range_text()} "
-             "(default from the thruster file: 0.001)")
-    add("--routes", type=_routes, default=",".join(ROUTES), help=f"comma-separated subset of {','.join(ROUTES)} (default all)")
-    add("--maneuver", choices=("track", "planned"), default="track",
-        help="route B's maneuver: track = run it in MuJoCo with the computed-torque tracker (default); "
-             "planned = start MuJoCo at the plan's final state (fast preview)")
-    add("--out", type=flags.output_dir, default="out/fuel",
-        help="output folder, replaced whole at the end (default out/fuel)")
-    add("--json", type=flags.output_file, help="results file (default <out>/fuel.json)")
-    add("--quiet", action="store_true", help="no progress lines")
-    return ap
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = _parser()
-    args = ap.parse_args(argv)
-    for conflict in option_conflicts(case=args.case, plan=args.plan, routes=args.routes):
-        ap.error(conflict)
-    return run(**vars(args))
-
-
 if __name__ == "__main__":
-    sys.exit(run_main(main))
+    sys.exit(run_main(lambda: main(description=__doc__)))

@@ -16,7 +16,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from mjdetumble.planning.axis_report import apply_candidate, reconstruct
+from mjdetumble.studies.axis_report import apply_candidate, reconstruct
 from mjdetumble.studies.jobs.run_checks import parse_given, refuse_given
 from mjdetumble.util import flags
 from mjdetumble.util.outputs import run_main

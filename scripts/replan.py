@@ -12,25 +12,10 @@ Example:
 
 from __future__ import annotations
 
-import argparse
 import sys
 
-from mjdetumble.studies.jobs.replan import run
-from mjdetumble.util import flags
+from mjdetumble.studies.jobs.replan import main
 from mjdetumble.util.outputs import run_main
 
-
-def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--closed", type=flags.input_file, nargs="+", required=True, help="closed-loop results (one panel per case)")
-    ap.add_argument("--open", type=flags.input_file, nargs="+", help="open-loop results of the same cases and seed")
-    ap.add_argument("--out", type=flags.output_file, default="open_vs_closed.png", help="the PNG (default open_vs_closed.png)")
-    return ap
-
-
-def main(argv: list[str] | None = None) -> int:
-    return run(**vars(_parser().parse_args(argv)))
-
-
 if __name__ == "__main__":
-    sys.exit(run_main(main))
+    sys.exit(run_main(lambda: main(description=__doc__)))

@@ -16,46 +16,10 @@ Examples:
 
 from __future__ import annotations
 
-import argparse
 import sys
 
-from mjdetumble.model.cases import CaseError
-from mjdetumble.studies.jobs.run_checks import InputError
-from mjdetumble.studies.jobs.torque_study import run
-from mjdetumble.studies.torque_study import FAMILIES
-from mjdetumble.util import flags
+from mjdetumble.studies.jobs.torque_study import main
 from mjdetumble.util.outputs import run_main
 
-
-def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add = ap.add_argument
-    add("--cases", nargs="+", default=["1", "2"], help="packaged case names or numbers, or case files (default 1 2)")
-    add("--families", nargs="+", choices=FAMILIES, default=list(FAMILIES),
-        help="trajectory starts: rest (the paper's theta_ddot(0) = 0) and/or natural (zero torque at capture) (default both)")
-    add("--limits", nargs="+", type=flags.nonnegative_float, default=[50.0, 100.0, 250.0, 500.0, 0.0],
-        help="joint-torque limits, N m, one for all selected joints; 0 = unlimited (default 50 100 250 500 0)")
-    add("--seed", type=flags.seed, default=0, help="planning seed (default 0)")
-    add("--max-iter", type=flags.positive_int, help="Gauss-Newton iterations per attempt (default 80, as plan.py)")
-    add("--restarts", type=flags.nonnegative_int, default=1, help="attempts from the local start pool (default 1)")
-    add("--wide-restarts", type=flags.nonnegative_int, default=20, help="then attempts from the wide pool (default 20)")
-    add("--global-restarts", type=flags.nonnegative_int, default=3, help="then attempts from the uniform pool (default 3)")
-    add("--json", type=flags.output_file, default="out/torque_study.json", help="study file (default out/torque_study.json)")
-    add("--markdown", dest="markdown_out", type=flags.output_file,
-        help="Markdown tables (default: the study file with .md)")
-    add("--quick", action="store_true", help="Case 1 only, small Gauss-Newton budget (a test run)")
-    add("--quiet", action="store_true", help="no progress lines")
-    return ap
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = _parser()
-    args = ap.parse_args(argv)
-    try:
-        return run(**vars(args))
-    except (CaseError, InputError) as exc:
-        ap.error(str(exc))
-
-
 if __name__ == "__main__":
-    sys.exit(run_main(main))
+    sys.exit(run_main(lambda: main(description=__doc__)))

@@ -9,10 +9,10 @@ import pytest
 
 from mjdetumble.analytic import kinematics as K
 from mjdetumble.model.cases import load_case
-from mjdetumble.planning import axis_report as AR
 from mjdetumble.planning import axis_search as A
 from mjdetumble.planning.problem import PlanProblem
 from mjdetumble.planning.trajectory import N_VARS
+from mjdetumble.studies import axis_report as AR
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -18,8 +18,8 @@ from mjdetumble.planning import capture as CP
 from mjdetumble.planning.family import case_family, family_choices, natural_acceleration, plan_family
 from mjdetumble.planning.hold import SINGULAR, TORQUE, hold_test, hold_x
 from mjdetumble.planning.optimizers.restarts import best_so_far
-from mjdetumble.planning.plan_file import PlanError, load_plan, save_plan
-from mjdetumble.planning.problem import PlanProblem, finish_plan
+from mjdetumble.planning.plan_file import PlanError, save_plan
+from mjdetumble.planning.problem import PlanProblem, finish_plan, load_plan
 from mjdetumble.planning.trajectory import BRAKE_SHARE, JointTrajectories
 
 T = 60.0
@@ -213,7 +213,7 @@ def test_plan_py_runs_the_auto_start_and_the_hold_test_for_a_capture_file(tmp_pa
 
 def test_the_start_phase_follows_the_plan(model):
     """A plan's recorded torque transient lengthens the tracker's 500 Hz phase; plans without one keep 2 s."""
-    from mjdetumble.planning.problem import shipped_plan_path
+    from mjdetumble.planning.plan_file import shipped_plan_path
     from mjdetumble.studies.tracking.options import START_MARGIN_S, TrackOptions
     from mjdetumble.studies.tracking.runner import prepare as setup
 

@@ -320,7 +320,7 @@ def test_case_file_without_plan(tmp_path):
     env = _fast(case=str(path))  # the torque mode needs no plan
     obs, _ = env.reset(seed=0)
     assert obs[env.observation_layout["time_left"]][0] == 30.0
-    with pytest.raises(PlanError, match="no plan for case 'mycase'"):
+    with pytest.raises(PlanError, match="no plan shipped for case 'mycase'"):
         ReferencePolicy(env)
     with pytest.raises(PlanError, match="no plan"):
         _fast(case=str(path), action_mode="residual")
@@ -547,7 +547,8 @@ def test_plan_of_another_family_is_refused(model, case1):
     import dataclasses
 
     from envs.reference import plan_for
-    from mjdetumble.planning.problem import load_plan, shipped_plan_path
+    from mjdetumble.planning.plan_file import shipped_plan_path
+    from mjdetumble.planning.problem import load_plan
 
     plan = load_plan(shipped_plan_path("case1"), case=case1, model=model)
     assert plan_for(case1, model, plan) is plan

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from mjdetumble.model.cases import load_case
-from mjdetumble.planning.problem import load_plan, shipped_plan_path
+from mjdetumble.planning.plan_file import shipped_plan_path
+from mjdetumble.planning.problem import load_plan
 from mjdetumble.studies import fuel
 from mjdetumble.studies.jobs import fuel as fuel_job
 

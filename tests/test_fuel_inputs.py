@@ -15,9 +15,9 @@ import pytest
 from mjdetumble.model.cases import load_case
 from mjdetumble.model.params import load_model
 from mjdetumble.model.schema import SchemaError
-from mjdetumble.planning.problem import PlanError, shipped_plan_path
+from mjdetumble.planning.plan_file import PlanError, shipped_plan_path
+from mjdetumble.planning.problem import check_recorded_cost, resolve_plan
 from mjdetumble.studies import fuel
-from mjdetumble.studies.fuel.plans import check_recorded_cost, load_checked_plan
 from mjdetumble.studies.fuel.schema import THRUSTER_SCHEMA, field
 from mjdetumble.studies.jobs import fuel as fuel_job
 
@@ -183,7 +183,7 @@ def test_the_job_refuses_bad_options_before_any_work(tmp_path, capsys):
     bad = [
         (dict(max_torque=True), "--max-torque: must be a number"),
         (dict(threshold=float("nan")), "--threshold: must be finite"),
-        (dict(maneuver="fly"), "--maneuver must be"),
+        (dict(maneuver="fly"), "--maneuver: must be one of"),
         (dict(routes="A_rate", plan=str(shipped_plan_path("case1"))), "no B route"),
         (dict(out=str(afile)), f"--out: {afile} exists and is not a folder"),
         (dict(out=str(afile / "sub")), "is a file, not a folder"),
@@ -233,13 +233,14 @@ def test_an_edited_plan_is_refused(tmp_path, case1_plan, edit, pattern):
     p.write_text(json.dumps(d))
     shipped = f"{case1_plan[2]['cost']:.9e}"[:3]  # the shipped plan's recorded J, first 2 digits (it re-evaluates to 1e-6)
     with pytest.raises(PlanError, match=pattern.replace("{shipped}", shipped)):
-        load_checked_plan(p, case=case, model=model)
+        resolve_plan(case, model, p)
 
 
 def test_the_shipped_plans_pass_the_check(case1_plan):
     model, case, d = case1_plan
-    plan = load_checked_plan(shipped_plan_path("case1"), case=case, model=model)
-    J = check_recorded_cost(plan, case=case, model=model, path="case1.json")
+    plan, path = resolve_plan(case, model)
+    assert path == shipped_plan_path("case1")
+    J = check_recorded_cost(plan, case=case, model=model, where="case1.json")
     assert J == pytest.approx(d["cost"], rel=1e-6) and J < case.pso["goal"]
 
 

@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import codebase
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -65,10 +66,11 @@ def test_imports_point_down(path):
 def test_the_library_and_the_tests_never_run_or_import_scripts():
     """Scripts are thin: the library never builds paths to scripts/, and tests import the library instead."""
     offenders = []
+    exempt = ("test_layers.py", "codebase.py")  # codebase.py measures the scripts (their imports), never runs them
     for p in _modules("mjdetumble") + _modules("tests"):
         tree = ast.parse(p.read_text())
         for node in ast.walk(tree):
-            if isinstance(node, ast.Constant) and node.value == "scripts" and p.name != "test_layers.py":
+            if isinstance(node, ast.Constant) and node.value == "scripts" and p.name not in exempt:
                 offenders.append(f"{p.relative_to(ROOT)}:{node.lineno}")
     assert not offenders, f"paths built to scripts/: {offenders}"
 
@@ -90,3 +92,8 @@ def test_mujoco_free_layers_do_not_load_mujoco(module):
         pytest.skip(f"{module} needs an optional extra that is not installed ({sorted(OPTIONAL)})")
     assert rc != 4, f"{module} does not import"
     assert rc == 0, f"{module} loads mujoco"
+
+
+def test_no_import_circles():
+    """Issue 26: no two modules import each other, through any path, function-level imports included."""
+    assert codebase.circles() == []

@@ -4,14 +4,15 @@ written non-finite, the plan / plan_seeds / reconstruct flags and the plan job's
 import importlib.util
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from mjdetumble.planning.plan_file import check_recorded_cost
+from mjdetumble.planning.plan_file import PlanError, save_plan, shipped_plan_path
 from mjdetumble.planning.plan_schema import DECISION_SCHEMA, FAMILY_SCHEMA, PLAN_SCHEMA, ROLLOUT_MIN_STEPS
-from mjdetumble.planning.problem import PlanError, PlanProblem, finish_plan, load_plan, save_plan, shipped_plan_path
+from mjdetumble.planning.problem import PlanProblem, check_recorded_cost, finish_plan, load_plan
 from mjdetumble.studies import inputs_doc
 from mjdetumble.studies.jobs import plan as plan_job
 from mjdetumble.studies.jobs import plan_seeds as seeds_job
@@ -134,16 +135,24 @@ def test_the_shipped_plans_load_with_their_numbers(name, model):
     assert load_plan(shipped_plan_path(name), case=case, model=model, family=None).cost == d["cost"]  # its own family
 
 
-def test_tracking_and_fuel_use_the_one_cost_check(model, case1):
-    from mjdetumble.planning.plan_file import check_recorded_cost
-    from mjdetumble.studies.fuel import plans as fuel_plans
+def test_tracking_and_fuel_use_the_one_cost_check(model, case1, tmp_path):
+    """Every job finds its plan through planning.problem.resolve_plan, whose load re-evaluates the recorded cost."""
+    import json
+
+    from mjdetumble.planning.problem import check_recorded_cost, resolve_plan
 
     p = load_plan(shipped_plan_path("case1"))
     p.cost = 1e-30
-    for check in (lambda: check_recorded_cost(p, case=case1, model=model, where="plan x.json"),
-                  lambda: fuel_plans.check_recorded_cost(p, case=case1, model=model, path="x.json")):
-        with pytest.raises(PlanError, match=r"^plan x.json: its recorded cost J = 1e-30 differs from its re-evaluation"):
-            check()
+    with pytest.raises(PlanError, match=r"^plan x.json: its recorded cost J = 1e-30 differs from its re-evaluation"):
+        check_recorded_cost(p, case=case1, model=model, where="plan x.json")
+    d = json.loads(shipped_plan_path("case1").read_text())
+    d["cost"] = 1e-30
+    (tmp_path / "x.json").write_text(json.dumps(d))
+    with pytest.raises(PlanError, match=r"its recorded cost J = 1e-30 differs from its re-evaluation"):
+        resolve_plan(case1, model, tmp_path / "x.json")
+    for module in ("studies/jobs/track.py", "studies/jobs/robustness.py", "studies/jobs/replan.py", "studies/jobs/fuel.py",
+                   "studies/fuel/routes.py", "studies/fuel/study.py"):
+        assert "resolve_plan(" in (ROOT / "mjdetumble" / module).read_text(), module
 
 
 # --- 2. a plan whose cost or state is not finite is never written ---------------------------------------------------
@@ -195,9 +204,9 @@ def test_save_plan_never_writes_a_bad_plan(tmp_path, plan_record, field, value, 
         (dict(torque_limit=1e9), r"--torque-limit: must be <= 1e\+06"),
         (dict(start_term=0.0), r"--start-term: must be > 0"),
         (dict(start_term=100.0), r"start term must lie in \(0, 60\) s"),
-        (dict(start="sideways"), r"--start: unknown start 'sideways'"),
+        (dict(start="sideways"), r"--start: must be one of \['natural', 'rest', 'brake', 'auto'\], got 'sideways'"),
         (dict(start="rest", start_term=5.0), r"--start-term: the start term belongs to the natural and brake starts"),
-        (dict(method="newton"), r"--method: unknown planner 'newton'"),
+        (dict(method="newton"), r"--method: must be one of \['gn', 'pso'\], got 'newton'"),
         (dict(figures="{tmp}/figs", no_figures=True), r"--figures: given with --no-figures"),
         (dict(out="{tmp}"), r"--out: .* is a folder, not a file"),
         (dict(out="{tmp}/afile/p.json"), r"--out: .*afile is a file, not a folder"),
@@ -223,9 +232,9 @@ def test_the_plan_job_refuses_before_any_work(tmp_path, capsys, options, message
     [
         (dict(seeds=[-1]), r"--seeds: must be >= 0"),
         (dict(seeds=[1, 1]), r"--seeds: give at least one, each once"),
-        (dict(seeds=[]), r"--seeds: give at least one"),
+        (dict(seeds=[]), r"--seeds: needs at least one value"),
         (dict(methods=["gn", "gn"]), r"--methods: give at least one, each once"),
-        (dict(methods=["newton"]), r"--methods: unknown planner 'newton'"),
+        (dict(methods=["newton"]), r"--methods: must be one of \['gn', 'pso'\], got 'newton'"),
         (dict(pso_max_iter=0), r"--pso-max-iter: must be > 0"),
         (dict(pso_max_iter=True), r"--pso-max-iter: must be an integer"),
         (dict(json="{tmp}"), r"--json: .* is a folder, not a file"),
@@ -312,7 +321,7 @@ def test_reconstruct_apply_without_a_report_fails_cleanly(tmp_path, scripts):
 
 def test_the_planning_scripts_end_through_run_main():
     for name in ("plan", "plan_seeds", "reconstruct"):
-        assert "sys.exit(run_main(main))" in (ROOT / f"scripts/{name}.py").read_text()
+        assert re.search(r"sys\.exit\(run_main\(", (ROOT / f"scripts/{name}.py").read_text())
 
 
 # --- docs/inputs.md lists the plan schema ----------------------------------------------------------------------------

@@ -5,7 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from mjdetumble.planning.problem import PLAN_FORMAT, PlanError, PlanProblem, finish_plan, load_plan, save_plan
+from mjdetumble.planning.plan_file import PLAN_FORMAT, PlanError, save_plan
+from mjdetumble.planning.problem import PlanProblem, finish_plan, load_plan
 from mjdetumble.planning.trajectory import N_VARS
 
 
@@ -63,7 +64,8 @@ def test_gentleness_gradient_matches_finite_differences(problem):
 
 
 def test_start_pools(problem):
-    from mjdetumble.planning.problem import FAILED_COST, POOL_SPREAD_WIDE, start_pool
+    from mjdetumble.planning.cost import FAILED_COST
+    from mjdetumble.planning.optimizers.restarts import POOL_SPREAD_WIDE, start_pool
 
     w = problem.upper - problem.lower
     X, J = start_pool(problem, seed=0, size=7, kind="local")
@@ -78,7 +80,7 @@ def test_start_pools(problem):
 
 def test_coarse_step_choice(model, case1):
     from mjdetumble.planning.family import case_family
-    from mjdetumble.planning.problem import coarse_step
+    from mjdetumble.planning.optimizers.restarts import coarse_step
 
     p = PlanProblem(model, case1, dt=0.5)
     p.family = case_family(model, case1, p.state, start="rest")  # the paper's family
@@ -105,7 +107,7 @@ def test_gauss_newton_with_a_coarse_stage_plans_case1(model, case1):
 
 
 def test_seed_study_file(model, case1, tmp_path):
-    from mjdetumble.planning.problem import SEED_STUDY_FORMAT, seed_study
+    from mjdetumble.studies.seed_study import SEED_STUDY_FORMAT, seed_study
 
     out = tmp_path / "study.json"
     lines = []
@@ -142,13 +144,15 @@ def test_plan_cli_refuses_bad_options(tmp_path, args, message):
     assert not out.exists()
 
 
-def test_every_public_name_still_imports_from_problem():
-    import mjdetumble.planning.problem as P
+def test_plan_file_is_the_format_and_the_problem_checks_against_it():
+    """Issue 26: plan_file.py is the file format only (no planning problem), problem.py checks plans against one."""
+    from mjdetumble.planning import plan_file as F
+    from mjdetumble.planning import problem as P
 
-    names = ["PlanProblem", "Plan", "PlanError", "load_plan", "save_plan", "shipped_plan_path", "planned_motion", "plan",
-             "finish_plan", "PLAN_FORMAT", "FAILED_COST", "POOL_SPREAD_WIDE", "start_pool", "coarse_step", "seed_study",
-             "SEED_STUDY_FORMAT"]  # fmt: skip
-    assert all(hasattr(P, n) for n in names) and set(names) <= set(P.__all__)
+    assert {"Plan", "PlanError", "PLAN_FORMAT", "save_plan", "read_plan", "shipped_plan_path"} <= set(vars(F))
+    assert not {"load_plan", "finish_plan", "check_recorded_cost", "PlanProblem"} & set(vars(F))
+    assert {"load_plan", "finish_plan", "check_recorded_cost", "PlanProblem", "plan", "planned_motion"} <= set(vars(P))
+    assert not hasattr(P, "__all__") and not hasattr(P, "seed_study")  # no re-exports
 
 
 def test_plan_job_writes_the_plan_and_returns_the_exit_code(tmp_path, capsys):

@@ -7,17 +7,20 @@ import pytest
 
 from mjdetumble.analytic import kinematics as K
 from mjdetumble.planning.continuation import continuation, replan, warm_start
-from mjdetumble.studies import replan as RP
 from mjdetumble.studies import tracking
+from mjdetumble.studies.replan.loop import measured_state
+from mjdetumble.studies.replan.options import ReplanError, ReplanOptions, ridge_for
+from mjdetumble.studies.replan.trial import compiled_model, plan_family, run_plant, run_trial
 
 
 @pytest.fixture(scope="module")
 def nominal(model, case1, state1):
     """Case 1's shipped plan in its own family (``plan_family``)."""
-    from mjdetumble.planning.problem import PlanProblem, load_plan, shipped_plan_path
+    from mjdetumble.planning.plan_file import shipped_plan_path
+    from mjdetumble.planning.problem import PlanProblem, load_plan
 
     p = load_plan(shipped_plan_path(case1.name), case=case1, model=model, family=None)
-    return PlanProblem(model, case1, state=state1, family=RP.plan_family(model, case1, p)), p
+    return PlanProblem(model, case1, state=state1, family=plan_family(model, case1, p)), p
 
 
 def test_the_running_plan_is_a_member_of_its_continuation(nominal):
@@ -96,7 +99,7 @@ def test_measured_state_closes_the_loop(model, case1, state1):
     rng = np.random.default_rng(1)
     th = state1.theta + 2e-6 * rng.normal(size=14)
     nu = state1.nu + 1e-5 * rng.normal(size=20)
-    st = RP.measured_state(model, case1, th, nu, base_pos=state1.base_pos, base_quat=state1.base_quat)
+    st = measured_state(model, case1, th, nu, base_pos=state1.base_pos, base_quat=state1.base_quat)
     assert st.closure_residual < 1e-12
     np.testing.assert_array_equal(st.theta[case1.selected], th[case1.selected])
     G = K.closure_jacobian(K.forward(model, st.theta))
@@ -160,16 +163,16 @@ def test_a_replan_over_the_limit_is_refused(case1, switch_at_20):
 
 
 def test_options_are_checked():
-    with pytest.raises(RP.ReplanError, match="increase strictly"):
-        RP.ReplanOptions(replan_at=(30.0, 20.0)).check(duration=60.0)
-    with pytest.raises(RP.ReplanError, match="inside"):
-        RP.ReplanOptions(replan_at=(60.0,)).check(duration=60.0)
-    with pytest.raises(RP.ReplanError, match="id_window"):
-        RP.ReplanOptions(id_window=0.0).check(duration=60.0)
+    with pytest.raises(ReplanError, match="increase strictly"):
+        ReplanOptions(replan_at=(30.0, 20.0)).check(duration=60.0)
+    with pytest.raises(ReplanError, match="inside"):
+        ReplanOptions(replan_at=(60.0,)).check(duration=60.0)
+    with pytest.raises(ReplanError, match="id_window"):
+        ReplanOptions(id_window=0.0).check(duration=60.0)
     from mjdetumble.control.sensors import TYPICAL
 
-    assert RP.ridge_for(TYPICAL) == pytest.approx(3e-6) and RP.ridge_for(TYPICAL.scaled(0)) == 1e-12
-    assert RP.ReplanOptions().average == 0.0 and RP.ReplanOptions(sensor_noise=TYPICAL).average == 0.5
+    assert ridge_for(TYPICAL) == pytest.approx(3e-6) and ridge_for(TYPICAL.scaled(0)) == 1e-12
+    assert ReplanOptions().average == 0.0 and ReplanOptions(sensor_noise=TYPICAL).average == 0.5
 
 
 def _short_run(model, case1, nominal, *, noise=None, replan_at=None, stop=None):
@@ -181,8 +184,8 @@ def _short_run(model, case1, nominal, *, noise=None, replan_at=None, stop=None):
     replan_at, stop = replan_at or (t_s,), stop or t_s + 1.0
     true = tracking.plant_model_for(model, inertia_error=0.03, seed=11)
     plant = Plant(model=true)
-    opts = RP.ReplanOptions(replan_at=replan_at, sensor_noise=sensor_noise(noise))
-    res = RP.run_plant(plant, case1, p, model=model, options=opts, track=tracking.TrackOptions(stop_time=stop),
+    opts = ReplanOptions(replan_at=replan_at, sensor_noise=sensor_noise(noise))
+    res = run_plant(plant, case1, p, model=model, options=opts, track=tracking.TrackOptions(stop_time=stop),
                        family=problem.family)
     return plant, true, res
 
@@ -194,7 +197,7 @@ def test_a_short_closed_loop_run_identifies_switches_smoothly_and_checks_against
     sw = res.switches[0]
     assert sw["samples"] == int(round(sw["t_s"] / 0.5)) + 1 and sw["status"] == "goal reached"
     assert sw["torque_step_nm"] < 0.2  # the reference joins smoothly; what is left is the model's change
-    mj = RP.compiled_model(plant, model)
+    mj = compiled_model(plant, model)
     np.testing.assert_allclose(mj.mass, true.mass, rtol=1e-12)
     np.testing.assert_allclose(mj.inertia, true.inertia, rtol=1e-12)
     from mjdetumble.analytic import identification as ID
@@ -212,7 +215,7 @@ def test_a_short_closed_loop_run_identifies_switches_smoothly_and_checks_against
 def test_a_full_closed_loop_trial_reaches_the_target(model, case1, nominal):
     """One 3 % plant of the robustness sweep, re-planned at 20 s: below 1e-4 where the open loop leaves ~1e-2."""
     problem, p = nominal
-    rec = RP.run_trial(case1, p, model=model, error=0.03, trial=0, seed=0, options=RP.ReplanOptions(),
+    rec = run_trial(case1, p, model=model, error=0.03, trial=0, seed=0, options=ReplanOptions(),
                        family=problem.family)
     assert rec["status"] == "ok", rec["message"]
     assert rec["transverse_fraction"] < 1e-4 < 1e-3 < rec["open_loop_predicted_transverse_fraction_tf"]
@@ -221,10 +224,10 @@ def test_a_full_closed_loop_trial_reaches_the_target(model, case1, nominal):
 
 @pytest.mark.slow
 def test_the_sweep_job_writes_the_robustness_format(tmp_path, case1):
-    from mjdetumble.studies.jobs.replan import sweep
+    from mjdetumble.studies.jobs.robustness import run
 
-    code = sweep(case="1", error=[0.03], trials=1, seed=0, workers=1, out=tmp_path, until=21.0, replan_at=[20.0],
-                 quiet=True)
+    code = run(case="1", error=[0.03], trials=1, seed=0, workers=1, out=tmp_path, until=21.0, replan=True, replan_at=[20.0],
+               quiet=True)
     assert code == 0
     res = json.loads((tmp_path / "robustness.json").read_text())
     s = res["summary"]["0.03"]

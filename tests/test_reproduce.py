@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import importlib
 import importlib.util
-import inspect
 import json
 import os
 import time
@@ -58,9 +58,8 @@ def test_steps_are_well_formed(mode, tmp_path):
 @pytest.mark.parametrize("job", sorted({s.job for s in R.steps("full") if s.job}))
 def test_every_job_takes_the_options_its_steps_give(job):
     """Each job is a library function run(**options) whose keywords are its script's argparse dest names."""
-    run = importlib.import_module(f"{R.JOB_PACKAGE}.{job}").run
-    params = inspect.signature(run).parameters
-    assert all(p.kind is inspect.Parameter.KEYWORD_ONLY for p in params.values())
+    module = importlib.import_module(f"{R.JOB_PACKAGE}.{job}")
+    params = {f.name for f in dataclasses.fields(module.OPTIONS)}  # run(**options) takes the options' fields
     for mode in R.MODES:
         for s in R.steps(mode):
             if s.job == job:

@@ -11,7 +11,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from mjdetumble.model.cases import with_overrides
-from mjdetumble.planning.problem import PlanProblem, finish_plan, load_plan, shipped_plan_path
+from mjdetumble.planning.plan_file import shipped_plan_path
+from mjdetumble.planning.problem import PlanProblem, finish_plan, load_plan
 from mjdetumble.studies import robustness as R
 from mjdetumble.studies import tracking
 from mjdetumble.studies.jobs import robustness as robustness_job

@@ -7,7 +7,8 @@ from mjdetumble.analytic import kinematics as K
 from mjdetumble.analytic.integrate import simulate_mixed
 from mjdetumble.analytic.rollout import base_rate, rollout
 from mjdetumble.model.rotations import quat_multiply, quat_to_matrix, rotation_log
-from mjdetumble.planning.problem import PlanProblem, load_plan, shipped_plan_path
+from mjdetumble.planning.plan_file import shipped_plan_path
+from mjdetumble.planning.problem import PlanProblem, load_plan
 
 
 @pytest.fixture(scope="module")

@@ -6,6 +6,7 @@ script ends through ``util.outputs.run_main`` (Ctrl-C / SIGTERM: one line, 130 /
 """
 
 import importlib.util
+import re
 import sys
 from pathlib import Path
 
@@ -72,7 +73,7 @@ def test_bad_flags_are_usage_errors_before_any_work(tmp_path, capsys, scripts, s
 
 @pytest.mark.parametrize("name", _SCRIPTS)
 def test_every_script_ends_through_run_main(name):
-    assert "sys.exit(run_main(main))" in (ROOT / f"scripts/{name}.py").read_text()
+    assert re.search(r"sys\.exit\(run_main\(", (ROOT / f"scripts/{name}.py").read_text())
 
 
 def test_valid_flags_keep_their_values(scripts):

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from mjdetumble.model.cases import load_case
-from mjdetumble.planning.problem import PlanProblem, load_plan, shipped_plan_path
+from mjdetumble.planning.plan_file import shipped_plan_path
+from mjdetumble.planning.problem import PlanProblem, load_plan
 
 SHIPPED = ["case1", "case2"]
 

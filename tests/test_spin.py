@@ -86,7 +86,8 @@ def test_every_path_gives_the_same_omega_s3_sign():
     from mjdetumble.model.cases import load_case
     from mjdetumble.model.params import load_model
     from mjdetumble.model.rotations import quat_to_matrix
-    from mjdetumble.planning.problem import PlanProblem, load_plan, planned_motion, shipped_plan_path
+    from mjdetumble.planning.plan_file import shipped_plan_path
+    from mjdetumble.planning.problem import PlanProblem, load_plan, planned_motion
 
     model, case = load_model(), load_case("case2")
     problem = PlanProblem(model, case)

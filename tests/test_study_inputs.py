@@ -17,7 +17,8 @@ import pytest
 
 from mjdetumble.model.cases import load_case
 from mjdetumble.model.params import load_model
-from mjdetumble.planning.problem import PlanError, load_plan, shipped_plan_path
+from mjdetumble.planning.plan_file import PlanError, shipped_plan_path
+from mjdetumble.planning.problem import load_plan
 from mjdetumble.studies import tracking
 from mjdetumble.studies.jobs import crossval as crossval_job
 from mjdetumble.studies.jobs import robustness as robustness_job
@@ -129,25 +130,12 @@ def test_conflicting_flags_are_a_usage_error(scripts, spots, capsys, script, arg
     assert message in capsys.readouterr().err
 
 
-def test_given_flags_and_defaults(scripts):
-    ap = scripts["track"]._parser()
+def test_given_flags_and_defaults():
+    ap = track_job.parser()
     args, given = parse_given(ap, ["--mode", "pd", "--render", "--size", "320x240"])
     assert given == {"mode", "render", "size"}
     assert vars(args) == {**vars(ap.parse_args([])), "mode": "pd", "render": True, "size": "320x240"}
     assert parse_given(ap, [])[1] == set() and vars(parse_given(ap, [])[0]) == vars(ap.parse_args([]))
-
-
-def test_defaults_of_the_scripts_are_the_jobs(scripts):
-    """The jobs contract: every dest a keyword of run with the parser's default."""
-    import inspect
-
-    for name, job in (("track", track_job), ("crossval", crossval_job), ("robustness", robustness_job)):
-        defaults = vars(scripts[name]._parser().parse_args([]))
-        params = inspect.signature(job.run).parameters
-        assert set(defaults) == set(params), name
-        for k, v in defaults.items():
-            d = params[k].default
-            assert (list(v) if isinstance(v, list) else v) == (list(d) if isinstance(d, tuple) else d), (name, k)
 
 
 # --- 2. a study that checked nothing is a usage error; direct calls check their values too -----------------------
@@ -160,7 +148,8 @@ def test_defaults_of_the_scripts_are_the_jobs(scripts):
         (dict(bandwidth=float("nan")), "--bandwidth: must be finite"),
         (dict(dt=0.0), "--dt: must be > 0"),
         (dict(dt=0.0003), "--dt (0.0003 s) must be a positive multiple of the plant timestep"),
-        (dict(seconds=1.0, dt=2.0), "--seconds (1 s) must be a positive multiple of the --dt"),
+        (dict(seconds=0.0075, dt=0.005), "--seconds (0.0075 s) must be a positive multiple of the --dt"),
+        (dict(dt=2.0), "--dt: must be <= 0.1, got 2.0 ([choice] ten samples a second at the least)"),
         (dict(seconds=1.0001), "--seconds (1.0001 s) must be a positive multiple"),
         (dict(open_loop_seconds=0.0001), "--open-loop-seconds"),
         (dict(open_loop_seconds=-1.0), "--open-loop-seconds: must be >= 0"),
@@ -174,8 +163,8 @@ def test_crossval_run_refuses_values_that_check_nothing_or_cannot_run(tmp_path, 
 
 
 def test_crossval_check_options_raises():
-    with pytest.raises(InputError, match="--states: must be > 0"):
-        crossval_job.check_options(seconds=1.0, open_loop_seconds=0.0, states=0, seed=0, dt=0.005, bandwidth=4.0)
+    with pytest.raises(InputError, match="--seconds"):
+        crossval_job.check_options(crossval_job.CrossvalJob(seconds=1.0001, open_loop_seconds=0.0))
 
 
 @pytest.mark.parametrize(
@@ -254,7 +243,7 @@ def test_check_value_reuses_the_flag_rules():
 
 # --- 4. fields read back: the plan's recorded cost -------------------------------------------------------------------
 def test_a_plan_whose_recorded_cost_was_edited_is_refused(spots):
-    from mjdetumble.planning.plan_file import check_recorded_cost
+    from mjdetumble.planning.problem import check_recorded_cost
 
     model, case = load_model(), load_case("1")
     plan = load_plan(shipped_plan_path(case.name), case=case, model=model)

@@ -8,7 +8,8 @@ from mjdetumble.analytic.initial import initial_state
 from mjdetumble.model.cases import JOINT_TORQUE_DEFAULT, CaseError, case_from_dict, load_case, with_overrides
 from mjdetumble.planning.family import case_family, family_digest, natural_acceleration, same_family
 from mjdetumble.planning.limits import CHECK_MARGIN, within
-from mjdetumble.planning.problem import PlanError, PlanProblem, finish_plan, load_plan, plan, save_plan
+from mjdetumble.planning.plan_file import PlanError, save_plan
+from mjdetumble.planning.problem import PlanProblem, finish_plan, load_plan, plan
 from mjdetumble.planning.torque import CHECK_DT, torque_profile
 from mjdetumble.planning.trajectory import N_VARS, JointTrajectories
 

@@ -13,7 +13,8 @@ from mjdetumble.analytic import kinematics as K
 from mjdetumble.analytic.spin import omega_principal
 from mjdetumble.model.rotations import quat_to_matrix
 from mjdetumble.planning.family import case_family
-from mjdetumble.planning.problem import PlanError, PlanProblem, finish_plan, load_plan, shipped_plan_path
+from mjdetumble.planning.plan_file import PlanError, shipped_plan_path
+from mjdetumble.planning.problem import PlanProblem, finish_plan, load_plan
 from mjdetumble.sim.plant import Plant
 from mjdetumble.studies import tracking
 from mjdetumble.studies.jobs import track as track_job

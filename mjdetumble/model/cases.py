@@ -365,10 +365,19 @@ def add_case_arguments(parser, *, file_help: str = "a case TOML file instead of 
     return group
 
 
-def case_from_args(args) -> Case:
-    """The case the options of :func:`add_case_arguments` name (``--case-file`` if given).
+def case_for(case: str | int = "1", case_file: str | Path | None = None) -> Case:
+    """The case a run names: the case file if given, else the packaged case ``case`` (the scripts' ``--case`` rule).
 
     Raises:
         CaseError: unknown name, unreadable or invalid file.
     """
-    return load_case(args.case_file if args.case_file else args.case)
+    return load_case(Path(case_file) if case_file else case)
+
+
+def case_from_args(args) -> Case:
+    """The case the options of :func:`add_case_arguments` name (``--case-file`` if given; ``case_for``).
+
+    Raises:
+        CaseError: unknown name, unreadable or invalid file.
+    """
+    return case_for(args.case, args.case_file)

@@ -83,6 +83,13 @@ class Table:
     fields: tuple[Field, ...]
     doc: str = ""
 
+    def field(self, key: str) -> Field:
+        """The field of ``key`` (KeyError if there is none)."""
+        for f in self.fields:
+            if f.key == key:
+                return f
+        raise KeyError(key)
+
     def keys(self) -> list[str]:
         """The valid keys, in schema order."""
         return [f.key for f in self.fields]

@@ -20,7 +20,7 @@ configuration and the fraction of sampled trajectories of each case's family (th
 own parameterisation, +-range) that stay regular over the whole maneuver, (c) the distance of
 the derived remaining rates and target angular velocity from the paper's printed values.
 Stage 3 (d) — planning — and the ranking rule, the report and the model-file rewriting are in
-``mjdetumble.planning.axis_report`` (command line: scripts/reconstruct.py).
+``mjdetumble.studies.axis_report`` (command line: scripts/reconstruct.py).
 """
 
 from __future__ import annotations

@@ -48,7 +48,7 @@ from mjdetumble.planning.hold import BRAKE_TIMES, SINGULAR, TORQUE, HoldResult, 
 from mjdetumble.planning.optimizers import Status, method_options
 from mjdetumble.planning.optimizers.restarts import start_pool
 from mjdetumble.planning.plan_file import Plan
-from mjdetumble.planning.problem import PlanProblem, plan, planned_motion
+from mjdetumble.planning.problem import ROLLOUT_DT, PlanProblem, plan, planned_motion
 from mjdetumble.planning.torque import selected_limit
 
 BUDGET_MAX_S = 3600.0  # (Seconds) the largest search budget: an hour per capture is a unit typo, not a search
@@ -96,7 +96,7 @@ class CaptureOptions:
     skip_below: float = 0.5
     more_brakes: int = 2
     min_sigma_ratio: float = 0.01
-    dt: float = 0.5
+    dt: float = ROLLOUT_DT
 
     def validate(self) -> None:
         """Refuse options that cannot run (ValueError naming the option)."""

@@ -26,7 +26,7 @@ from mjdetumble.model.cases import Case
 from mjdetumble.model.params import Model
 from mjdetumble.planning.limits import enforce
 from mjdetumble.planning.optimizers import OptResult, Status, minimize
-from mjdetumble.planning.problem import PlanProblem, case_options
+from mjdetumble.planning.problem import ROLLOUT_DT, PlanProblem, case_options
 from mjdetumble.planning.trajectory import JointTrajectories
 
 REPLAN_GOAL = 1e-10  # J a re-plan aims at (the case files' 1e-8 is a transverse fraction of 1e-4: the target itself)
@@ -181,7 +181,7 @@ class Replan:
 
 def replan(
     model: Model, case: Case, state: InitialState, family: JointTrajectories, *, warm: np.ndarray | None = None,
-    goal: float = REPLAN_GOAL, dt: float = 0.5, seed: int = 0, rate_growth: float | None = RATE_GROWTH, **options,
+    goal: float = REPLAN_GOAL, dt: float = ROLLOUT_DT, seed: int = 0, rate_growth: float | None = RATE_GROWTH, **options,
 ) -> Replan:
     """Plan the rest of a maneuver with Gauss-Newton: from the warm start, then (if it stalls) from the start pools.
 

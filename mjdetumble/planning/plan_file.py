@@ -1,8 +1,9 @@
-"""Plan files: the ``Plan`` record, ``finish_plan`` (its last evaluation), JSON save/load with case/model checks.
+"""Plan files, the format only: the ``Plan`` record, JSON write and read with the schema and case/model digests.
 
 The schema (``mjdetumble-plan/1``: ``planning.plan_schema``, tabulated in docs/inputs.md) is checked
-on every read and write; ``load_plan`` refuses a plan made for another case or model, or in another
-trajectory family than the run's, and re-evaluates its recorded cost (``check_recorded_cost``). A plan file
+on every read and write; ``read_plan`` refuses a plan made for another case or model. The checks that
+need the planning problem (the trajectory family the case allows, the recorded cost re-evaluated) and
+``finish_plan`` (a plan's last evaluation) live with it: ``planning.problem.load_plan``. A plan file
 also records its family (``family``: ``JointTrajectories.spec()``, and ``family_digest``) and its
 predicted torques on the check grid (``peak_torque_nm`` with joint and time, ``start_torque_nm``,
 the limit it was planned for). ``shipped_plan_path`` names the plans shipped in the package, ``plan_path_for``
@@ -13,28 +14,18 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from mjdetumble import __version__
-from mjdetumble.analytic.initial import InitialState, initial_state
-from mjdetumble.analytic.spin import omega_principal
 from mjdetumble.model.cases import Case
-from mjdetumble.model.params import JOINT_NAMES, Model
+from mjdetumble.model.params import Model
 from mjdetumble.model.schema import SchemaError
-from mjdetumble.planning.cost import FAILED_COST, uniaxial_cost
-from mjdetumble.planning.family import describe, family_digest, plan_family, same_family
+from mjdetumble.planning.family import describe, family_digest, same_family
 from mjdetumble.planning.plan_schema import check_plan_data
-from mjdetumble.planning.torque import CHECK_DT, TorqueProfile, torque_profile, transient_end
 from mjdetumble.planning.trajectory import FAMILY, JointTrajectories
 from mjdetumble.util.atomic import atomic_write_json
-
-if TYPE_CHECKING:
-    from mjdetumble.planning.optimizers import OptResult
-    from mjdetumble.planning.problem import PlanProblem
 
 PLAN_FORMAT = "mjdetumble-plan/1"
 COST_RTOL = 1e-6  # recorded vs re-evaluated plan cost J (the shipped plans agree to 1e-9; an edit changes J by far more)
@@ -128,113 +119,14 @@ class Plan:
         }
 
 
-def finish_plan(
-    problem: PlanProblem,
-    x: np.ndarray,
-    *,
-    method: str,
-    seed: int,
-    wall_s: float,
-    rollouts: int,
-    result: OptResult | None = None,
-    profile: TorqueProfile | None = None,
-) -> Plan:
-    """Evaluate x once more and build the Plan record.
+def read_plan(path: str | Path, *, case: Case | None = None, model: Model | None = None) -> Plan:
+    """Read a plan file and check it against the plan schema and, when given, the digests of ``case`` and ``model``.
 
-    Args:
-        problem: the planning problem x belongs to.
-        x: (24,) decision vector.
-        method: the planner's name.
-        seed: its seed.
-        wall_s: planning wall time, s.
-        rollouts: rollouts the planning used.
-        result: the planner's result (status, message, iterations, history), or None (a plan only evaluated).
-        profile: x's torque profile on the check grid (default: computed here, ``torque.torque_profile``).
-
-    Returns:
-        The Plan, with J and omega_s from a fresh rollout of x, its family and its torques.
-    """
-    profile = torque_profile(problem, x, dt=CHECK_DT) if profile is None else profile
-    spec = problem.family.spec()
-    lim = problem.torque_limit
-    out = problem.run(x)
-    J = float(uniaxial_cost(out.inertia_f, out.omega_f)[0]) if out.ok[0] else FAILED_COST
-    ws = omega_principal(out.inertia_f, out.omega_f)[0]
-    case = problem.case
-    return Plan(
-        case=case.name,
-        case_digest=case.digest,
-        model_digest=problem.model.digest(),
-        method=method,
-        seed=int(seed),
-        x=np.asarray(x, float).copy(),
-        cost=J,
-        omega_s=ws,
-        wall_s=float(wall_s),
-        rollouts=int(rollouts),
-        iterations=int(result.iterations) if result else 0,
-        status=result.status.value if result else "evaluated",
-        message=result.message if result else "",
-        history=np.asarray(result.history if result else [J], float),
-        selected=[JOINT_NAMES[i] for i in case.selected],
-        theta_f=problem.family.final_angle(x),
-        rollout_dt=problem.dt,
-        duration=case.duration,
-        range_rad=float(np.max(problem.family.amplitude)),
-        family=spec,
-        family_digest=family_digest(spec),
-        torque_limit_nm=None if lim is None else [float(v) for v in lim],
-        peak_torque_nm=profile.peak,
-        peak_torque_per_joint_nm=[float(v) for v in profile.peak_per_joint()],
-        peak_torque_joint=profile.peak_joint,
-        peak_torque_time_s=profile.peak_time,
-        start_torque_nm=profile.start,
-        torque_check_dt=float(profile.t[1] - profile.t[0]),
-        torque_transient_s=transient_end(profile, getattr(problem.family, "fine_window", 0.0)),
-    )
-
-
-def save_plan(plan_: Plan, path: str | Path) -> Path:
-    """Write a plan file atomically (JSON), after checking it against the plan schema.
+    The file format only: ``planning.problem.load_plan`` adds the trajectory family and the recorded cost.
 
     Raises:
-        PlanError: the plan breaks the schema (a non-finite cost or state, a rollout step that cannot
-            resolve the maneuver, ...): nothing is written.
-    """
-    content = plan_.to_json()
-    try:
-        check_plan_data(json.loads(json.dumps(content)), where=f"plan {path} (not written)")
-    except SchemaError as exc:
-        raise PlanError(str(exc)) from None
-    return atomic_write_json(Path(path), content)
-
-
-def load_plan(
-    path: str | Path,
-    *,
-    case: Case | None = None,
-    model: Model | None = None,
-    family: str | dict | JointTrajectories | None = "case",
-) -> Plan:
-    """Read a plan file, check it against the plan schema and, when given, against ``case``, ``model`` and the family.
-
-    With both ``case`` and ``model`` the decision vector must lie inside the planning box and the
-    recorded cost is re-evaluated (``check_recorded_cost``: one rollout at the plan's own step).
-
-    Args:
-        path: the plan file.
-        case: the run's case (None: not checked).
-        model: the run's model (None: not checked).
-        family: the run's trajectory family: ``"case"`` (default: the family the case allows for this plan,
-            ``family.plan_family`` at its initial state, checked when ``case`` and ``model`` are given), a ``JointTrajectories``
-            or its ``spec()``, or None (not checked; the cost is then re-evaluated in the plan's own family).
-
-    Raises:
-        PlanError: unreadable file, a file that breaks the plan schema (``plan_schema``: the message
-            names the key and the rule), a plan made for another case or model, or in another
-            trajectory family (a plan file without a family, from before families were recorded,
-            counts as another family), a decision vector outside the box, or a recorded cost that
-            is not its re-evaluation.
+        PlanError: unreadable file, a file that breaks the plan schema (``plan_schema``: the message names the key and
+            the rule), a plan made for another case or model.
     """
     path = Path(path)
     try:
@@ -257,72 +149,22 @@ def load_plan(
             f"plan {path} was made for another model (digest {p.model_digest}, this one {model.digest()}); "
             "re-plan with scripts/plan.py"
         )
-    both = case is not None and model is not None
-    state = initial_state(model, case) if both else None
-    if isinstance(family, str):
-        if family != "case":
-            raise ValueError(f"family must be 'case', a JointTrajectories, a spec or None, got {family!r}")
-        try:
-            family = plan_family(model, case, state, p.family) if both else None
-        except ValueError as exc:
-            raise PlanError(f"plan {path}: {exc}") from None
-    if family is not None:
-        check_family(p, family, where=f"plan {path}")
-    if both:
-        fam = family if isinstance(family, JointTrajectories) else None
-        check_recorded_cost(p, case=case, model=model, family=fam, state=state, where=f"plan {path}")
     return p
 
 
-def check_recorded_cost(
-    plan_: Plan,
-    *,
-    case: Case,
-    model: Model,
-    family: JointTrajectories | None = None,
-    state: InitialState | None = None,
-    where: str = "the plan",
-) -> float:
-    """Re-evaluate a plan's cost J (one first-order rollout at its own step) and compare it with the recorded one.
-
-    The one definition of this check (issue 16): the tracking metrics and the fuel study copy or
-    decide from the recorded cost, so an edited cost or decision vector must not get through.
-
-    Args:
-        plan_: the plan (its case and model digests already checked).
-        case: its case.
-        model: its (nominal) model.
-        family: the family to roll out in (default: the plan's recorded family, else the case's).
-        state: the start state (default: the case's initial state).
-        where: the plan file, for messages.
-
-    Returns:
-        The re-evaluated J.
+def save_plan(plan_: Plan, path: str | Path) -> Path:
+    """Write a plan file atomically (JSON), after checking it against the plan schema.
 
     Raises:
-        PlanError: x outside the planning box (``PlanProblem.lower`` / ``upper``), or a recorded cost
-            that differs from its re-evaluation beyond COST_RTOL / COST_ATOL.
+        PlanError: the plan breaks the schema (a non-finite cost or state, a rollout step that cannot
+            resolve the maneuver, ...): nothing is written.
     """
-    from mjdetumble.planning.problem import PlanProblem  # problem.py imports this module
-
-    if family is None and plan_.family is not None:
-        family = family_from_spec(plan_.family)
-    problem = PlanProblem(model, case, dt=plan_.rollout_dt, state=state, family=family)
-    out = np.flatnonzero((plan_.x < problem.lower) | (plan_.x > problem.upper))
-    if out.size:
-        i = int(out[0])
-        raise PlanError(
-            f"{where}: x[{i}] = {plan_.x[i]:g} lies outside the planning box [{problem.lower[i]:g}, {problem.upper[i]:g}] "
-            "(PlanProblem.lower / upper); re-plan with scripts/plan.py"
-        )
-    run = problem.run(plan_.x)  # as finish_plan evaluated it
-    J = float(uniaxial_cost(run.inertia_f, run.omega_f)[0]) if run.ok[0] else FAILED_COST
-    if not (math.isfinite(J) and math.isclose(plan_.cost, J, rel_tol=COST_RTOL, abs_tol=COST_ATOL)):
-        raise PlanError(
-            f"{where}: its recorded cost J = {plan_.cost:.9g} differs from its re-evaluation J = {J:.9g} "
-            f"(rollout step {plan_.rollout_dt:g} s): the file was edited; re-plan with scripts/plan.py"
-        )
-    return J
+    content = plan_.to_json()
+    try:
+        check_plan_data(json.loads(json.dumps(content)), where=f"plan {path} (not written)")
+    except SchemaError as exc:
+        raise PlanError(str(exc)) from None
+    return atomic_write_json(Path(path), content)
 
 
 def family_from_spec(spec: dict) -> JointTrajectories:

@@ -1,15 +1,11 @@
-"""The planning problem of a case (trajectory family + first-order rollout + uniaxial cost), and planning it.
+"""The planning problem of a case (trajectory family + first-order rollout + uniaxial cost), planning it, and its plans.
 
 ``PlanProblem`` turns a case into batched callables on decision vectors, which the planners in
 ``mjdetumble.planning.optimizers`` minimise (``PlanProblem.optimizer_problem``); ``plan`` runs a
-planner by name and returns a ``Plan``; ``planned_motion`` rolls a plan out with histories.
-
-The other pieces of planning are re-exported here, so ``from mjdetumble.planning.problem import X``
-works for each: plan files (``Plan``, ``PlanError``, ``PLAN_FORMAT``, ``finish_plan``,
-``save_plan``, ``load_plan``, ``shipped_plan_path``: ``mjdetumble.planning.plan_file``), the seed
-study (``seed_study``, ``SEED_STUDY_FORMAT``: ``mjdetumble.planning.seed_study``), the start pools
-and the coarse step (``start_pool``, ``coarse_step``, ``POOL_SPREAD_WIDE``:
-``mjdetumble.planning.optimizers.restarts``) and ``FAILED_COST`` (``mjdetumble.planning.cost``).
+planner by name and returns a ``Plan``; ``planned_motion`` rolls a plan out with histories;
+``finish_plan`` builds a plan's record from a last evaluation; ``load_plan`` reads a plan file
+(``planning.plan_file.read_plan``) and checks it against the problem: the trajectory family the
+case allows, the decision box, and its recorded cost re-evaluated (``check_recorded_cost``).
 """
 
 from __future__ import annotations
@@ -17,59 +13,45 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
 from mjdetumble.analytic.initial import InitialState, initial_state
 from mjdetumble.analytic.rollout import RolloutResult, rollout
-from mjdetumble.analytic.spin import BASE_X, spin_axes
+from mjdetumble.analytic.spin import BASE_X, omega_principal, spin_axes
 from mjdetumble.model.cases import Case
-from mjdetumble.model.params import Model
+from mjdetumble.model.params import JOINT_NAMES, Model
 from mjdetumble.model.rotations import quat_to_matrix
 from mjdetumble.planning.cost import FAILED_COST, uniaxial_cost, uniaxial_residual
-from mjdetumble.planning.family import case_family, plan_family
+from mjdetumble.planning.family import case_family, family_digest, plan_family
 from mjdetumble.planning.limits import enforce
 from mjdetumble.planning.optimizers import OptProblem, OptResult, minimize
-from mjdetumble.planning.optimizers.restarts import POOL_SPREAD_WIDE, coarse_step, start_pool
 from mjdetumble.planning.plan_file import (
-    PLAN_FORMAT,
+    COST_ATOL,
+    COST_RTOL,
     Plan,
     PlanError,
     check_family,
-    finish_plan,
-    load_plan,
+    family_from_spec,
     plan_path_for,
-    save_plan,
-    shipped_plan_path,
+    read_plan,
 )
-from mjdetumble.planning.seed_study import SEED_STUDY_FORMAT, seed_study
-from mjdetumble.planning.torque import hinge_rows, selected_limit, torques_of
+from mjdetumble.planning.torque import (
+    CHECK_DT,
+    TorqueProfile,
+    hinge_rows,
+    selected_limit,
+    torque_profile,
+    torques_of,
+    transient_end,
+)
 from mjdetumble.planning.trajectory import N_VARS, JointTrajectories
 
-__all__ = [
-    "FAILED_COST",
-    "PLAN_FORMAT",
-    "POOL_SPREAD_WIDE",
-    "SEED_STUDY_FORMAT",
-    "Plan",
-    "PlanError",
-    "PlanProblem",
-    "PlannedMotion",
-    "case_options",
-    "check_family",
-    "coarse_step",
-    "finish_plan",
-    "load_plan",
-    "plan",
-    "planned_motion",
-    "save_plan",
-    "seed_study",
-    "plan_path_for",
-    "shipped_plan_path",
-    "start_pool",
-]
-
+# (Seconds) the first-order rollout step of planning: the shipped plans' (Case 1 starts agree with a 0.25 s rollout to
+# 2e-5 in J; docs/planning.md); every planner, the re-plans and the scripts default to it
+ROLLOUT_DT = 0.5
 _A67_BOUND = 30.0  # |a_i6|, |a_i7| at most (dimensionless)
 _PF_BOUND = math.pi  # |P_i(1)| at most, rad
 _CASE_TABLES = {"pso": ("particles", "inertia", "c1", "c2")}  # method -> the case file's [pso] keys that are its options
@@ -98,7 +80,7 @@ class PlanProblem:
     """
 
     def __init__(
-        self, model: Model, case: Case, *, dt: float = 0.5, state: InitialState | None = None,
+        self, model: Model, case: Case, *, dt: float = ROLLOUT_DT, state: InitialState | None = None,
         family: JointTrajectories | None = None, torque_limit: str | float | np.ndarray | None = "case",
     ):
         self.model = model
@@ -276,3 +258,199 @@ def plan(
     wall = time.perf_counter() - start
     rollouts = problem.rollouts - r0
     return finish_plan(problem, res.x, method=method, seed=seed, wall_s=wall, rollouts=rollouts, result=res, profile=profile)
+
+
+def finish_plan(
+    problem: PlanProblem,
+    x: np.ndarray,
+    *,
+    method: str,
+    seed: int,
+    wall_s: float,
+    rollouts: int,
+    result: OptResult | None = None,
+    profile: TorqueProfile | None = None,
+) -> Plan:
+    """Evaluate x once more and build the Plan record.
+
+    Args:
+        problem: the planning problem x belongs to.
+        x: (24,) decision vector.
+        method: the planner's name.
+        seed: its seed.
+        wall_s: planning wall time, s.
+        rollouts: rollouts the planning used.
+        result: the planner's result (status, message, iterations, history), or None (a plan only evaluated).
+        profile: x's torque profile on the check grid (default: computed here, ``torque.torque_profile``).
+
+    Returns:
+        The Plan, with J and omega_s from a fresh rollout of x, its family and its torques.
+    """
+    profile = torque_profile(problem, x, dt=CHECK_DT) if profile is None else profile
+    spec = problem.family.spec()
+    lim = problem.torque_limit
+    out = problem.run(x)
+    J = float(uniaxial_cost(out.inertia_f, out.omega_f)[0]) if out.ok[0] else FAILED_COST
+    ws = omega_principal(out.inertia_f, out.omega_f)[0]
+    case = problem.case
+    return Plan(
+        case=case.name,
+        case_digest=case.digest,
+        model_digest=problem.model.digest(),
+        method=method,
+        seed=int(seed),
+        x=np.asarray(x, float).copy(),
+        cost=J,
+        omega_s=ws,
+        wall_s=float(wall_s),
+        rollouts=int(rollouts),
+        iterations=int(result.iterations) if result else 0,
+        status=result.status.value if result else "evaluated",
+        message=result.message if result else "",
+        history=np.asarray(result.history if result else [J], float),
+        selected=[JOINT_NAMES[i] for i in case.selected],
+        theta_f=problem.family.final_angle(x),
+        rollout_dt=problem.dt,
+        duration=case.duration,
+        range_rad=float(np.max(problem.family.amplitude)),
+        family=spec,
+        family_digest=family_digest(spec),
+        torque_limit_nm=None if lim is None else [float(v) for v in lim],
+        peak_torque_nm=profile.peak,
+        peak_torque_per_joint_nm=[float(v) for v in profile.peak_per_joint()],
+        peak_torque_joint=profile.peak_joint,
+        peak_torque_time_s=profile.peak_time,
+        start_torque_nm=profile.start,
+        torque_check_dt=float(profile.t[1] - profile.t[0]),
+        torque_transient_s=transient_end(profile, getattr(problem.family, "fine_window", 0.0)),
+    )
+
+
+def load_plan(
+    path: str | Path,
+    *,
+    case: Case | None = None,
+    model: Model | None = None,
+    family: str | dict | JointTrajectories | None = "case",
+) -> Plan:
+    """Read a plan file, check it against the plan schema and, when given, against ``case``, ``model`` and the family.
+
+    With both ``case`` and ``model`` the decision vector must lie inside the planning box and the
+    recorded cost is re-evaluated (``check_recorded_cost``: one rollout at the plan's own step).
+
+    Args:
+        path: the plan file.
+        case: the run's case (None: not checked).
+        model: the run's model (None: not checked).
+        family: the run's trajectory family: ``"case"`` (default: the family the case allows for this plan,
+            ``family.plan_family`` at its initial state, checked when ``case`` and ``model`` are given), a ``JointTrajectories``
+            or its ``spec()``, or None (not checked; the cost is then re-evaluated in the plan's own family).
+
+    Raises:
+        PlanError: unreadable file, a file that breaks the plan schema (``plan_schema``: the message
+            names the key and the rule), a plan made for another case or model, or in another
+            trajectory family (a plan file without a family, from before families were recorded,
+            counts as another family), a decision vector outside the box, or a recorded cost that
+            is not its re-evaluation.
+    """
+    path = Path(path)
+    p = read_plan(path, case=case, model=model)
+    both = case is not None and model is not None
+    state = initial_state(model, case) if both else None
+    if isinstance(family, str):
+        if family != "case":
+            raise ValueError(f"family must be 'case', a JointTrajectories, a spec or None, got {family!r}")
+        try:
+            family = plan_family(model, case, state, p.family) if both else None
+        except ValueError as exc:
+            raise PlanError(f"plan {path}: {exc}") from None
+    if family is not None:
+        check_family(p, family, where=f"plan {path}")
+    if both:
+        fam = family if isinstance(family, JointTrajectories) else None
+        check_recorded_cost(p, case=case, model=model, family=fam, state=state, where=f"plan {path}")
+    return p
+
+
+def check_recorded_cost(
+    plan_: Plan,
+    *,
+    case: Case,
+    model: Model,
+    family: JointTrajectories | None = None,
+    state: InitialState | None = None,
+    where: str = "the plan",
+) -> float:
+    """Re-evaluate a plan's cost J (one first-order rollout at its own step) and compare it with the recorded one.
+
+    The one definition of this check (issue 16): the tracking metrics and the fuel study copy or
+    decide from the recorded cost, so an edited cost or decision vector must not get through.
+
+    Args:
+        plan_: the plan (its case and model digests already checked).
+        case: its case.
+        model: its (nominal) model.
+        family: the family to roll out in (default: the plan's recorded family, else the case's).
+        state: the start state (default: the case's initial state).
+        where: the plan file, for messages.
+
+    Returns:
+        The re-evaluated J.
+
+    Raises:
+        PlanError: x outside the planning box (``PlanProblem.lower`` / ``upper``), or a recorded cost
+            that differs from its re-evaluation beyond COST_RTOL / COST_ATOL.
+    """
+    if family is None and plan_.family is not None:
+        family = family_from_spec(plan_.family)
+    problem = PlanProblem(model, case, dt=plan_.rollout_dt, state=state, family=family)
+    out = np.flatnonzero((plan_.x < problem.lower) | (plan_.x > problem.upper))
+    if out.size:
+        i = int(out[0])
+        raise PlanError(
+            f"{where}: x[{i}] = {plan_.x[i]:g} lies outside the planning box [{problem.lower[i]:g}, {problem.upper[i]:g}] "
+            "(PlanProblem.lower / upper); re-plan with scripts/plan.py"
+        )
+    run = problem.run(plan_.x)  # as finish_plan evaluated it
+    J = float(uniaxial_cost(run.inertia_f, run.omega_f)[0]) if run.ok[0] else FAILED_COST
+    if not (math.isfinite(J) and math.isclose(plan_.cost, J, rel_tol=COST_RTOL, abs_tol=COST_ATOL)):
+        raise PlanError(
+            f"{where}: its recorded cost J = {plan_.cost:.9g} differs from its re-evaluation J = {J:.9g} "
+            f"(rollout step {plan_.rollout_dt:g} s): the file was edited; re-plan with scripts/plan.py"
+        )
+    return J
+
+
+def resolve_plan(
+    case: Case,
+    model: Model,
+    plan: str | Path | Plan | None = None,
+    *,
+    case_file: str | Path | None = None,
+    family: str | dict | JointTrajectories | None = "case",
+) -> tuple[Plan, Path | None]:
+    """The plan a run of ``case`` uses, checked against the case and model: the one way every job and env finds it.
+
+    Args:
+        case: the run's case.
+        model: the nominal model (the plan must have been made for it).
+        plan: a ``Plan`` (checked: digests and family), a plan file, or None: the plan shipped for the case.
+        case_file: the case file the case came from, if any (a case file has no shipped plan: ``plan`` is required).
+        family: as ``load_plan``'s (``"case"``: the family the case allows for the plan; None: the plan's own).
+
+    Returns:
+        (the plan, its file; None for a given ``Plan``).
+
+    Raises:
+        PlanError: a case file without a plan, a missing file, no plan shipped for the case, or a plan that
+            ``load_plan`` refuses (another case, model or family; an edited cost).
+    """
+    if isinstance(plan, Plan):
+        if plan.case_digest != case.digest or plan.model_digest != model.digest():
+            raise PlanError(f"plan for {plan.case!r} does not belong to case {case.name!r} on this model")
+        if family is not None:
+            want = PlanProblem.for_plan(model, case, plan).family if isinstance(family, str) else family
+            check_family(plan, want, where=f"the plan for {plan.case!r}")
+        return plan, None
+    path = plan_path_for(case.name, plan, case_file)
+    return load_plan(path, case=case, model=model, family=family), path

@@ -9,6 +9,16 @@ from mjdetumble.model.params import MODEL_SCHEMA
 from mjdetumble.model.schema import markdown
 from mjdetumble.planning.plan_schema import DECISION_SCHEMA, FAMILY_SCHEMA, PLAN_SCHEMA, RULES
 from mjdetumble.studies.fuel.schema import AXES_SIGMA_RATIO_MIN, THREE_AXIS_ROW, THRUSTER_SCHEMA
+from mjdetumble.studies.jobs.crossval import CrossvalJob
+from mjdetumble.studies.jobs.fuel import FuelJob
+from mjdetumble.studies.jobs.plan import PlanJob
+from mjdetumble.studies.jobs.plan_seeds import PlanSeedsJob
+from mjdetumble.studies.jobs.plan_suite import PlanSuiteJob
+from mjdetumble.studies.jobs.replan import ReplanFigureJob
+from mjdetumble.studies.jobs.robustness import RobustnessJob
+from mjdetumble.studies.jobs.torque_study import TorqueStudyJob
+from mjdetumble.studies.jobs.track import TrackJob
+from mjdetumble.util import options
 from mjdetumble.util.atomic import atomic_write_text
 
 _HEADER = """# Input files and their schemas
@@ -60,12 +70,30 @@ SECTIONS = (
 )
 
 
+# the scripts whose options are declared once (util.options): their tables come from the declarations
+JOB_OPTIONS = (("scripts/track.py", TrackJob), ("scripts/plan.py", PlanJob), ("scripts/robustness.py", RobustnessJob),
+               ("scripts/plan_suite.py", PlanSuiteJob), ("scripts/plan_seeds.py", PlanSeedsJob),
+               ("scripts/crossval.py", CrossvalJob), ("scripts/fuel.py", FuelJob), ("scripts/replan.py", ReplanFigureJob),
+               ("scripts/torque_study.py", TorqueStudyJob))
+_OPTIONS_HEADER = """## Command-line options
+
+The options of these scripts are declared once, as the fields of one frozen dataclass per job
+(`mjdetumble/studies/jobs/options.py` holds the groups they share); the parser, the check of the job's
+`run(**options)` from Python and the tables below all come from that declaration
+(`tests/test_options.py` checks that they agree). A value outside its range is refused before any
+work, with the reason for the bound.
+"""
+
+
 def render() -> str:
     """The Markdown text of docs/inputs.md."""
     parts = [_HEADER]
     for schema, title, where, rules in SECTIONS:
         parts.append(f"## {title}\n\n{where}\n\nCross-field rules:\n\n" + "\n".join(f"- {r}" for r in rules) + "\n")
         parts.append(markdown(schema, title=title))
+    parts.append(_OPTIONS_HEADER)
+    for script, cls in JOB_OPTIONS:
+        parts.append(f"### `{script}`\n\n`{cls.__module__}.{cls.__name__}`\n\n" + options.markdown(cls))
     return "\n".join(parts)
 
 

@@ -30,8 +30,6 @@ Modules, in dependency order:
 ``routes``     the locked bodies, ``route_law``, ``route_a``, ``route_b``, ``RouteResult``
 ``study``      ``study`` of one case, ``CaseFuel``
 ``report``     ``table``, ``summary_text``, ``history``/``propellant_panels``, the ``fuel.json`` ``document``
-``plans``      ``load_checked_plan``: route B's plans read back, their recorded cost re-evaluated (not
-               imported here: it loads the planning layer)
 =============  ===================================================================================
 
 numpy only: MuJoCo is reached through ``sim.thrusters_plant``, imported lazily by the route functions.

@@ -212,14 +212,14 @@ def route_b_case(case: Case, *, model: Model) -> tuple[Case, str]:
         ValueError: the case has no shipped plan, or its plan does not reach the planning goal.
         PlanError: the plan's file is malformed, or its recorded cost differs from its re-evaluation.
     """
-    from mjdetumble.planning.problem import shipped_plan_path
-    from mjdetumble.studies.fuel.plans import load_checked_plan
+    from mjdetumble.planning.plan_file import shipped_plan_path
+    from mjdetumble.planning.problem import resolve_plan
 
     goal = float(case.pso["goal"])
     path = shipped_plan_path(case.name)
     if not path.exists():
         raise ValueError(f"case {case.name!r} has no shipped plan; plan it (scripts/plan.py) and pass --plan")
-    own = load_checked_plan(path, case=case, model=model)  # its recorded cost re-evaluated: it decides here
+    own, _ = resolve_plan(case, model, path)  # its recorded cost re-evaluated: it decides here
     if own.cost > goal:
         raise ValueError(
             f"case {case.name!r}: its shipped plan reaches only J = {own.cost:.3g} (goal {goal:g}); "

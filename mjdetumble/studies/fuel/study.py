@@ -88,8 +88,7 @@ def study(
     Returns:
         CaseFuel.
     """
-    from mjdetumble.planning.problem import shipped_plan_path
-    from mjdetumble.studies.fuel.plans import load_checked_plan
+    from mjdetumble.planning.problem import resolve_plan
 
     bad = [r for r in routes if r not in ROUTES]
     if bad:
@@ -106,7 +105,7 @@ def study(
         if b_case is None and plan is None:
             bcase, note = route_b_case(case, model=model)
         if plan is None:
-            plan = load_checked_plan(shipped_plan_path(bcase.name), case=bcase, model=model)
+            plan, _ = resolve_plan(bcase, model)
         out += route_b(bcase, plan, model=model, config=config, maneuver=maneuver, laws=b_laws, progress=progress)
     st = initial_state(model, case)
     H = float(np.linalg.norm(st.momentum[3:]))

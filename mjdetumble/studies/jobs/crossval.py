@@ -2,50 +2,73 @@
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
 
 from mjdetumble.analytic.initial import initial_state
-from mjdetumble.model.cases import CaseError, load_case
+from mjdetumble.model.cases import CaseError, case_for
 from mjdetumble.model.params import load_model
 from mjdetumble.sim.mjcf import TIMESTEP
 from mjdetumble.studies.crossval import crossval_report, plot_report
-from mjdetumble.studies.jobs.run_checks import InputError, check_dir, check_file, check_value, foreign_files, inside, staged
-from mjdetumble.util import flags
+from mjdetumble.studies.jobs.options import CaseFlags
+from mjdetumble.studies.jobs.run_checks import InputError, foreign_files, inside, parse_given, refuse_given, staged
+from mjdetumble.util import options as opt
 from mjdetumble.util.atomic import atomic_write_json
 from mjdetumble.util.outputs import staged_folder
 from mjdetumble.util.timing import whole_steps
 
-# The script's options in its parser's order: (dest, flag, default), for the command recorded in the report.
-_OPTIONS = (
-    ("case", "--case", "1"),
-    ("case_file", "--case-file", None),
-    ("json", "--json", "out/crossval/report.json"),
-    ("out", "--out", "out/crossval"),
-    ("seconds", "--seconds", 60.0),
-    ("open_loop_seconds", "--open-loop-seconds", 10.0),
-    ("states", "--states", 20),
-    ("seed", "--seed", 0),
-    ("dt", "--dt", 0.005),
-    ("bandwidth", "--bandwidth", 4.0),
-    ("no_figure", "--no-figure", False),
-)
+SECONDS_MAX = 3600.0  # (Seconds) the case schema's longest maneuver
+DT_MAX = 0.1  # (Seconds) [choice] the comparison samples MuJoCo at dt: ten samples a second at the least
+BANDWIDTH_MAX = 100.0  # (rad/s) bandwidth x dt must stay small for RK4: 100 rad/s x 5 ms = 0.5 already
 
 
-def command(options: dict) -> str:
+@dataclasses.dataclass(frozen=True)
+class CrossvalJob(CaseFlags):
+    """The options of ``scripts/crossval.py`` and ``run``."""
+
+    json: Path = opt.option(Path("out/crossval/report.json"), "report path", kind="out_file")
+    out: Path = opt.option(Path("out/crossval"), "folder of the figure crossval.png", kind="out_dir")
+    seconds: float = opt.option(60.0, "length of the torque-law run, a multiple of --dt", unit="s", low=0, low_open=True,
+                                high=SECONDS_MAX, why="the case schema's longest maneuver")
+    open_loop_seconds: float = opt.option(10.0, "length of the open-loop run, a multiple of --dt (0: skip)", unit="s", low=0,
+                                          high=SECONDS_MAX, why="the case schema's longest maneuver")
+    states: int = opt.option(20, "random states of the static comparison", kind="int", low=0, low_open=True, high=10_000,
+                             why="[choice] a state costs about 0.1 s")
+    seed: int = opt.option(0, "random seed of the static comparison", kind="seed")
+    dt: float = opt.option(0.005, "analytic RK4 step and sampling period, a multiple of the plant timestep", unit="s", low=0,
+                           low_open=True, high=DT_MAX, why="[choice] ten samples a second at the least")
+    bandwidth: float = opt.option(4.0, "torque-law bandwidth (0: open loop)", unit="rad/s", low=0, high=BANDWIDTH_MAX,
+                                  why="bandwidth x dt must stay small for RK4")
+    no_figure: bool = opt.option(False, "skip the PNG", kind="bool")
+
+
+OPTIONS = CrossvalJob  # the job's options, declared once (tests/test_options.py walks every job's)
+
+
+def parser(description: str | None = None) -> argparse.ArgumentParser:
+    """The command line of ``scripts/crossval.py``, built from ``CrossvalJob``."""
+    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    opt.add_arguments(ap, CrossvalJob)
+    return ap
+
+
+def main(argv: list[str] | None = None, *, description: str | None = None) -> int:
+    """``scripts/crossval.py``: parse, refuse flags that cannot apply together, run."""
+    ap = parser(description)
+    args, given = parse_given(ap, argv)
+    refuse_given(ap, given, ("out",), allowed=not args.no_figure, why="the figure's folder, given with --no-figure")
+    return run(**vars(args))
+
+
+def command(options: CrossvalJob) -> str:
     """The command line of these options: ``python scripts/crossval.py`` plus every option off its default."""
-    args = ["python", "scripts/crossval.py"]
-    for dest, flag, default in _OPTIONS:
-        value = options[dest]
-        if isinstance(value, bool):
-            args += [flag] if value else []
-        elif value is not None and str(value) != str(default):
-            args += [flag, f"{value:g}" if isinstance(value, float) else str(value)]
-    return " ".join(args)
+    return opt.command_line("scripts/crossval.py", options)
 
 
-def check_options(*, seconds, open_loop_seconds, states, seed, dt, bandwidth) -> None:
+def check_options(o: CrossvalJob) -> None:
     """The numbers of a cross-validation run (direct calls too): a run that would check nothing is refused.
 
     ``states`` >= 1 (0 states compare nothing); ``dt`` a whole number of plant timesteps (MuJoCo is
@@ -55,14 +78,10 @@ def check_options(*, seconds, open_loop_seconds, states, seed, dt, bandwidth) ->
     Raises:
         InputError: naming the option and the rule.
     """
-    check_value("--states", states, flags.positive_int)
-    check_value("--seed", seed, flags.seed)
-    check_value("--bandwidth", bandwidth, flags.nonnegative_float)
-    check_value("--open-loop-seconds", open_loop_seconds, flags.nonnegative_float)
-    whole_steps(check_value("--dt", dt, flags.positive_float), TIMESTEP, "--dt", error=InputError)
-    whole_steps(check_value("--seconds", seconds, flags.positive_float), dt, "--seconds", step_name="--dt", error=InputError)
-    if open_loop_seconds > 0:
-        whole_steps(open_loop_seconds, dt, "--open-loop-seconds", step_name="--dt", error=InputError)
+    whole_steps(o.dt, TIMESTEP, "--dt", error=InputError)
+    whole_steps(o.seconds, o.dt, "--seconds", step_name="--dt", error=InputError)
+    if o.open_loop_seconds > 0:
+        whole_steps(o.open_loop_seconds, o.dt, "--open-loop-seconds", step_name="--dt", error=InputError)
 
 
 def _outputs(json, out, no_figure: bool) -> tuple[Path, Path]:
@@ -71,9 +90,7 @@ def _outputs(json, out, no_figure: bool) -> tuple[Path, Path]:
     Raises:
         InputError: a folder where a file is expected (or the reverse), or a parent that cannot be created.
     """
-    json_path = check_file("--json", json)
-    out_dir = Path(out) if no_figure else check_dir("--out", out)
-    return json_path, out_dir
+    return Path(json), Path(out)  # checked by their options (an output file, a folder that can be written)
 
 
 def _write(report: dict, series: dict, json_path: Path, out_dir: Path, no_figure: bool) -> None:
@@ -99,46 +116,23 @@ def _write(report: dict, series: dict, json_path: Path, out_dir: Path, no_figure
         print(f"wrote {out_dir / 'crossval.png'}")
 
 
-def run(
-    *,
-    case: str = "1",
-    case_file: str | Path | None = None,
-    json: str | Path = Path("out/crossval/report.json"),
-    out: str | Path = Path("out/crossval"),
-    seconds: float = 60.0,
-    open_loop_seconds: float = 10.0,
-    states: int = 20,
-    seed: int = 0,
-    dt: float = 0.005,
-    bandwidth: float = 4.0,
-    no_figure: bool = False,
-) -> int:
+def run(**options) -> int:
     """Cross-validate the analytic model against MuJoCo: write the JSON report and ``<out>/crossval.png``.
 
     Args:
-        case: packaged case name or number.
-        case_file: a case TOML file instead (overrides ``case``).
-        json: report path.
-        out: folder of the figure ``crossval.png``.
-        seconds: length of the torque-law run, s.
-        open_loop_seconds: length of the open-loop run, s (0: skip).
-        states: random states of the static comparison.
-        seed: random seed of the static comparison.
-        dt: analytic RK4 step and sampling period, s.
-        bandwidth: torque-law bandwidth, rad/s (0: open loop).
-        no_figure: skip the PNG.
+        **options: ``CrossvalJob``'s fields (docs/inputs.md, "Command-line options"), each checked by its flag's rule;
+            unknown names are a TypeError.
 
     Returns:
         The exit code: 0 when every bound holds, 1 when one fails, 2 for an unknown or invalid case or an option
         that cannot run (checked before any work, see ``check_options``; an unwritable report or figure folder).
     """
-    options = dict(locals())
     try:
-        check_options(seconds=seconds, open_loop_seconds=open_loop_seconds, states=states, seed=seed, dt=dt,
-                      bandwidth=bandwidth)
-        json_path, out_dir = _outputs(json, out, no_figure)
-        the_case = load_case(Path(case_file) if case_file else case)
-    except (CaseError, InputError) as exc:
+        o = opt.from_kwargs(CrossvalJob, options)
+        check_options(o)
+        json_path, out_dir = _outputs(o.json, o.out, o.no_figure)
+        the_case = case_for(o.case, o.case_file)
+    except (CaseError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     model = load_model()
@@ -149,12 +143,12 @@ def run(
         print(f"[{time.perf_counter() - t0:7.1f} s] {msg}", flush=True)
 
     report, series = crossval_report(
-        model, the_case, state, seconds=seconds, open_loop_seconds=open_loop_seconds, n_states=states, seed=seed, dt=dt,
-        bandwidth=bandwidth, progress=say,
+        model, the_case, state, seconds=o.seconds, open_loop_seconds=o.open_loop_seconds, n_states=o.states, seed=o.seed,
+        dt=o.dt, bandwidth=o.bandwidth, progress=say,
     )
     report["wall_s"] = time.perf_counter() - t0
-    report["command"] = command(options)
-    _write(report, series, json_path, out_dir, no_figure)
+    report["command"] = command(o)
+    _write(report, series, json_path, out_dir, o.no_figure)
     print_verdicts(report)
     return 0 if report["all_passed"] else 1
 

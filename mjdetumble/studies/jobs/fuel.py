@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import math
 import sys
 import tempfile
@@ -23,12 +24,13 @@ from typing import Callable, Sequence
 
 from mjdetumble.model.cases import Case, CaseError, load_case
 from mjdetumble.model.params import Model, load_model
-from mjdetumble.planning.problem import PlanError
+from mjdetumble.planning.plan_file import PlanError
+from mjdetumble.planning.problem import resolve_plan
 from mjdetumble.studies import figures
 from mjdetumble.studies import fuel as F
-from mjdetumble.studies.fuel.plans import load_checked_plan
-from mjdetumble.studies.fuel.schema import flag_type
+from mjdetumble.studies.fuel.schema import field, flag_type
 from mjdetumble.util import flags
+from mjdetumble.util import options as opt
 from mjdetumble.util.atomic import atomic_savez, atomic_write_json, atomic_write_text
 from mjdetumble.util.outputs import foreign_files, staged_folder
 
@@ -231,43 +233,83 @@ def _inputs(case, plan, thrusters, max_torque, threshold, routes, maneuver, out,
         raise ValueError("--plan needs exactly one --case")
     model = load_model()
     config = _config(cases, thrusters, max_torque, threshold)
-    the_plan = load_checked_plan(Path(plan), case=cases[0], model=model) if plan is not None else None
+    the_plan = resolve_plan(cases[0], model, Path(plan))[0] if plan is not None else None
     return cases, route_list, model, config, the_plan, out_dir, json_path
 
 
-def run(
-    *,
-    case: str | Sequence[str] | None = None,
-    plan: str | Path | None = None,
-    thrusters: str | Path | None = None,
-    max_torque: float | None = None,
-    threshold: float | None = None,
-    routes: str = ",".join(F.ROUTES),
-    maneuver: str = "track",
-    out: str | Path = Path("out/fuel"),
-    json: str | Path | None = None,
-    quiet: bool = False,
-) -> int:
+def _routes(text: str) -> str:
+    """The --routes type: the text, once every route is known and named once."""
+    try:
+        routes_list(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def _schema_option(path: str, help: str):
+    """An option whose value is a thruster-file key: the key's range and reason, the same rule either way."""
+    f = field(path)
+    return opt.option(None, f"{help} (default from the thruster file)", unit=f.unit, low=f.low, high=f.high,
+                      low_open=f.low_open, why=f.doc, parse=flag_type(path))
+
+
+@dataclasses.dataclass(frozen=True)
+class FuelJob:
+    """The options of ``scripts/fuel.py`` and ``run``."""
+
+    case: tuple | None = opt.option(None, "packaged case name or number, or a case file; repeat for several; 'all' = 1 "
+                                    "and 2 (default all)", kind="text", nargs="append")
+    plan: Path | None = opt.option(None, "route B's plan file (one --case only; default: the shipped plan of the case or "
+                                   "its variant)", kind="in_file")
+    thrusters: Path | None = opt.option(None, "thruster TOML overriding mjdetumble/model/data/thrusters.toml (same keys, "
+                                        "any subset; docs/inputs.md)", kind="in_file")
+    max_torque: float | None = _schema_option("pair.max_torque", "override every pair's maximum torque")
+    threshold: float | None = _schema_option("stop.rate_threshold_deg_s", "stop when the base rate is below this")
+    routes: str = opt.option(",".join(F.ROUTES), f"comma-separated subset of {','.join(F.ROUTES)}", kind="text",
+                             parse=_routes)
+    maneuver: str = opt.option("track", "route B's maneuver: track = run it in MuJoCo with the computed-torque tracker; "
+                               "planned = start MuJoCo at the plan's final state (fast preview)", kind="choice",
+                               choices=("track", "planned"))
+    out: Path = opt.option(Path("out/fuel"), "output folder, replaced whole at the end", kind="out_dir")
+    json: Path | None = opt.option(None, "results file (default <out>/fuel.json)", kind="out_file")
+    quiet: bool = opt.option(False, "no progress lines", kind="bool")
+
+
+OPTIONS = FuelJob  # the job's options, declared once (tests/test_options.py walks every job's)
+
+
+def parser(description: str | None = None) -> argparse.ArgumentParser:
+    """The command line of ``scripts/fuel.py``, built from ``FuelJob``."""
+    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    opt.add_arguments(ap, FuelJob)
+    return ap
+
+
+def main(argv: list[str] | None = None, *, description: str | None = None) -> int:
+    """``scripts/fuel.py``: parse, refuse flags that cannot apply together, run."""
+    ap = parser(description)
+    args = ap.parse_args(argv)
+    for conflict in option_conflicts(case=args.case, plan=args.plan, routes=args.routes):
+        ap.error(conflict)
+    return run(**vars(args))
+
+
+def run(**options) -> int:
     """Run the fuel study of the cases and write its files (the options of ``scripts/fuel.py``).
 
     Args:
-        case: packaged case names or numbers, or case files (a list; 'all' = 1 and 2; default all).
-        plan: route B's plan file (one case only; default the case's shipped plan).
-        thrusters: a thruster TOML overriding model/data/thrusters.toml.
-        max_torque: every pair's maximum torque, N m (default from the thruster file).
-        threshold: the stop rule's rate threshold, deg/s (default from the thruster file).
-        routes: comma-separated subset of ``ROUTES``.
-        maneuver: route B's maneuver, "track" or "planned".
-        out: output folder (replaced whole at the end; refused if it holds other files).
-        json: the results file (default ``out``/fuel.json).
-        quiet: no progress lines.
+        **options: ``FuelJob``'s fields (docs/inputs.md, "Command-line options"); ``case`` may also be one string.
 
     Returns:
         0 on success, 2 on a usage or input error (the message on stderr).
     """
+    if isinstance(options.get("case"), str):
+        options = {**options, "case": (options["case"],)}
     try:
+        o = opt.from_kwargs(FuelJob, options)
+        maneuver, quiet = o.maneuver, o.quiet
         cases, route_list, model, config, the_plan, out, json_path = _inputs(
-            case, plan, thrusters, max_torque, threshold, routes, maneuver, out, json)
+            o.case, o.plan, o.thrusters, o.max_torque, o.threshold, o.routes, maneuver, o.out, o.json)
     except (CaseError, PlanError, F.FuelConfigError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -10,70 +10,105 @@ from pathlib import Path
 
 import numpy as np
 
-from mjdetumble.model.cases import AUTO, START_MODES, CaseError, load_case, with_overrides
+from mjdetumble.model.cases import AUTO, CASE_SCHEMA, START_MODES, TRAJECTORY_SCHEMA, CaseError, case_for, with_overrides
 from mjdetumble.model.params import load_model
-from mjdetumble.planning.capture import BUDGET_MAX_S, CaptureOptions, plan_capture
+from mjdetumble.planning.capture import CaptureOptions, plan_capture
 from mjdetumble.planning.family import case_family, describe
 from mjdetumble.planning.hold import hold_test as run_hold_test
 from mjdetumble.planning.optimizers import METHODS, Status, method_options
 from mjdetumble.planning.optimizers.defaults import CLI_MAX_ITER
-from mjdetumble.planning.plan_schema import check_rollout_dt
-from mjdetumble.planning.problem import Plan, PlanError, PlannedMotion, PlanProblem, plan, planned_motion, save_plan
+from mjdetumble.planning.plan_file import Plan, PlanError, save_plan
+from mjdetumble.planning.plan_schema import ROLLOUT_MIN_STEPS, check_rollout_dt
+from mjdetumble.planning.problem import ROLLOUT_DT, PlannedMotion, PlanProblem, plan, planned_motion
 from mjdetumble.studies import figures as plots
-from mjdetumble.studies.jobs.run_checks import InputError, check_dir, check_file, check_value
+from mjdetumble.studies.jobs.options import DURATION, TORQUE_MAX, CaptureFlags, CaseFlags, RestartFlags
+from mjdetumble.studies.jobs.run_checks import InputError, check_file, parse_given, refuse_given
 from mjdetumble.util import flags
+from mjdetumble.util import options as opt
+
+_RANGE = CASE_SCHEMA.field("range_deg")
+_TERM = TRAJECTORY_SCHEMA.field("start_term_s")
 
 
-def run(
-    *,
-    case: str = "1",
-    case_file: str | Path | None = None,
-    method: str = "gn",
-    seed: int = 0,
-    out: str | Path | None = None,
-    max_iter: int | None = None,
-    restarts: int = 1,
-    wide_restarts: int = 20,
-    global_restarts: int = 3,
-    coarse_dt: float | str = "auto",
-    dt: float = 0.5,
-    duration: float | None = None,
-    range_deg: float | None = None,
-    figures: str | Path | None = None,
-    no_figures: bool = False,
-    start: str | None = None,
-    start_term: float | None = None,
-    torque_limit: float | None = None,
-    budget: float = CaptureOptions.budget_s,
-    hold_test: bool = False,
-) -> int:
+def _coarse_dt(text) -> str | float:
+    """An argparse type for ``--coarse-dt``: ``auto`` or a finite number of seconds >= 0 (0: no coarse stage)."""
+    if str(text) == "auto":
+        return "auto"
+    try:
+        return flags.nonnegative_float(str(text))
+    except argparse.ArgumentTypeError as exc:
+        raise argparse.ArgumentTypeError(f"must be 'auto', 0 (no coarse stage) or a step in s; {exc}") from None
+
+
+@dataclasses.dataclass(frozen=True)
+class PlanJob(CaptureFlags, RestartFlags, CaseFlags):
+    """The options of ``scripts/plan.py`` and ``run``."""
+
+    method: str = opt.option("gn", "gn: multi-start Gauss-Newton; pso: the paper's PSO", kind="choice",
+                             choices=tuple(sorted(METHODS)))
+    seed: int = opt.option(0, "random seed", kind="seed")
+    out: Path | None = opt.option(None, "plan file (default out/plans/<case>_<method>.json); figures go next to it",
+                                  kind="out_file")
+    coarse_dt: object = opt.option("auto", "gn: rollout step of the coarse stage; 'auto' (4 or 2 times --dt, whichever "
+                                   "agrees with the fine rollout at the start) or 0 (none: every rollout at --dt)",
+                                   kind="text", unit="s", parse=_coarse_dt)
+    dt: float = opt.option(ROLLOUT_DT, "rollout RK4 step, at most the duration / 30", unit="s", low=0, low_open=True,
+                           high=DURATION.high / ROLLOUT_MIN_STEPS, why="30 steps of the longest maneuver")
+    duration: float | None = opt.option(None, "variant: another maneuver duration (new case name and digest)", unit="s",
+                                        low=0, low_open=True, high=DURATION.high, why="the case schema's: " + DURATION.doc)
+    range_deg: float | None = opt.option(None, "variant: another joint half-range (new case name and digest)", unit="deg",
+                                         low=0, low_open=True, high=_RANGE.high, high_open=True,
+                                         why="the case schema's: " + _RANGE.doc)
+    start: str | None = opt.option(None, "trajectory start instead of the case's [trajectory] one: natural (zero torque at "
+                                   "capture), rest (the paper's theta_ddot(0) = 0), brake (the capture rates braked within "
+                                   "--start-term s, then the polynomial from rest) or auto (hold test, then brake and natural "
+                                   "starts over a widening range: the captures' default, docs/planning.md 'Captures'); a "
+                                   "run tracks the plan only if its case allows the family", kind="choice",
+                                   choices=START_MODES)
+    start_term: float | None = opt.option(None, "the natural start's start term, or the brake time of --start brake "
+                                          "(default: the case's)", unit="s", low=0, low_open=True, high=_TERM.high,
+                                          why="the case schema's")
+    hold_test: bool = opt.option(False, "only run the hold test (can a within-limit brake stop the joints on a regular "
+                                 "chain?): exit 0 if holdable, 3 if not", kind="bool")
+    torque_limit: float | None = opt.option(None, "joint-torque limit instead of the case's [limits] (0: unlimited)",
+                                            unit="N m", low=0, high=TORQUE_MAX, why="the case schema's joint-torque bound")
+    figures: Path | None = opt.option(None, "folder for the figures (default: next to the plan file)", kind="out_dir")
+    no_figures: bool = opt.option(False, "skip the PNG figures", kind="bool")
+
+
+OPTIONS = PlanJob  # the job's options, declared once (tests/test_options.py walks every job's)
+
+
+_GN_ONLY = ("restarts", "wide_restarts", "global_restarts", "coarse_dt")
+
+
+def parser(description: str | None = None) -> argparse.ArgumentParser:
+    """The command line of ``scripts/plan.py``, built from ``PlanJob``."""
+    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    opt.add_arguments(ap, PlanJob)
+    return ap
+
+
+def main(argv: list[str] | None = None, *, description: str | None = None) -> int:
+    """``scripts/plan.py``: parse, refuse flags that cannot apply together, run."""
+    ap = parser(description)
+    args, given = parse_given(ap, argv)
+    refuse_given(ap, given, _GN_ONLY, allowed=args.method == "gn", why="options of the Gauss-Newton planner, given with "
+                 "--method pso")
+    refuse_given(ap, given, ("start_term",), allowed=args.start not in ("rest", "auto"),
+                 why="the start term belongs to the natural and brake starts")
+    refuse_given(ap, given, ("figures",), allowed=not args.no_figures, why="given with --no-figures")
+    return run(**vars(args))
+
+
+def run(**options) -> int:
     """Plan a case (see scripts/plan.py for the options), print progress, write the plan JSON and figures.
 
     Every option is checked before any work (``check_options``), by the scripts' flag rules.
 
     Args:
-        case: packaged case name or number (ignored when ``case_file`` is given).
-        case_file: a case TOML file.
-        method: planner name (``mjdetumble.planning.optimizers.METHODS``).
-        seed: random seed, in [0, 2^64).
-        out: plan file (default ``out/plans/<case>_<method>.json``); the figures go next to it.
-        max_iter: iteration budget, a positive integer (default ``CLI_MAX_ITER[method]``: gn 80 per attempt, pso 300).
-        restarts: gn: attempts from the local start pool (>= 0).
-        wide_restarts: gn: then attempts from the wide pool (>= 0).
-        global_restarts: gn: then attempts from the uniform pool (>= 0).
-        coarse_dt: gn: ``"auto"``, a coarse rollout step in s, or 0 (no coarse stage).
-        dt: rollout RK4 step, s, in (0, duration / ``plan_schema.ROLLOUT_MIN_STEPS``].
-        duration: variant: another maneuver duration, s.
-        range_deg: variant: another joint half-range, deg.
-        figures: folder for the figures (default: next to the plan file).
-        no_figures: skip the PNG figures.
-        start: the trajectory family's start (``"natural"`` or ``"rest"``) instead of the case's
-            ``[trajectory]`` one (a run tracks the plan only if its case names the same family).
-        start_term: the natural start's start term, s, instead of the case's.
-        torque_limit: one joint-torque limit for the selected joints, N m, instead of the case's
-            ``[limits]`` (0: unlimited).
-        budget: an ``auto`` start's search time, s (``planning.capture.CaptureOptions.budget_s``).
-        hold_test: only run the hold test (``planning.hold``) and print its line.
+        **options: ``PlanJob``'s fields (docs/inputs.md, "Command-line options"), each checked by its flag's rule;
+            unknown names are a TypeError.
 
     With ``start = "auto"`` (the case's ``[trajectory]`` or ``start``) the search of
     ``planning.capture.plan_capture`` runs (hold test, then brake and natural starts over the range
@@ -87,17 +122,13 @@ def run(
         With ``hold_test``: 0 holdable, 3 not.
     """
     try:
-        c, problem, out, opts = _prepare(
-            case=case, case_file=case_file, method=method, seed=seed, out=out, max_iter=max_iter, restarts=restarts,
-            wide_restarts=wide_restarts, global_restarts=global_restarts, coarse_dt=coarse_dt, dt=dt, duration=duration,
-            range_deg=range_deg, figures=figures, no_figures=no_figures, start=start, start_term=start_term,
-            torque_limit=torque_limit,
-        )
-        check_value("--budget", budget, budget_flag)
+        o = opt.from_kwargs(PlanJob, options)
+        c, problem, out, opts = _prepare(o)
     except (CaseError, PlanError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    if hold_test:
+    method, seed, figures, no_figures, start = o.method, o.seed, o.figures, o.no_figures, o.start
+    if o.hold_test:
         h = run_hold_test(problem.model, c, problem.state, torque_limit=problem.torque_limit)
         print(f"{c.name}: {h.message}")
         return 0 if h.holdable else 3
@@ -105,7 +136,7 @@ def run(
         if method != "gn":
             print("error: --method: the auto start plans with gn only", file=sys.stderr)
             return 2
-        return _run_auto(c, problem, out, opts, seed=seed, budget=budget, figures=figures, no_figures=no_figures)
+        return _run_auto(c, problem, out, opts, seed=seed, budget=o.budget, figures=figures, no_figures=no_figures)
     t0 = time.perf_counter()
 
     def progress(it, best, evals):
@@ -158,90 +189,34 @@ def _run_auto(c, problem, out: Path, opts: dict, *, seed, budget, figures, no_fi
     return 0
 
 
-def check_options(*, method, seed, max_iter, restarts, wide_restarts, global_restarts, coarse_dt, dt, start, start_term,
-                  torque_limit, out, figures, no_figures) -> dict:
-    """The options that need no case, checked by the scripts' flag rules, converted.
-
-    Returns:
-        The converted values by name (``coarse_dt``: ``"auto"``, a step in s, or None for no coarse stage).
-
-    Raises:
-        InputError: naming the option and the rule.
-    """
-    if method not in METHODS:
-        raise InputError(f"--method: unknown planner {method!r}; choose from {sorted(METHODS)}")
-    if start is not None and start not in START_MODES:
-        raise InputError(f"--start: unknown start {start!r}; choose from {list(START_MODES)}")
-    if start in ("rest", AUTO) and start_term is not None:
-        raise InputError(f"--start-term: the start term belongs to the natural and brake starts, not to --start {start}")
-    if figures is not None and no_figures:
-        raise InputError("--figures: given with --no-figures")
-    v = dict(seed=check_value("--seed", seed, flags.seed), dt=check_value("--dt", dt, flags.positive_float),
-             coarse_dt=coarse_step_option(coarse_dt))
-    v["max_iter"] = None if max_iter is None else check_value("--max-iter", max_iter, flags.positive_int)
-    for name, n in (("restarts", restarts), ("wide_restarts", wide_restarts), ("global_restarts", global_restarts)):
-        v[name] = check_value("--" + name.replace("_", "-"), n, flags.nonnegative_int)
-    v["start_term"] = None if start_term is None else check_value("--start-term", start_term, flags.positive_float)
-    v["torque_limit"] = None if torque_limit is None else check_value("--torque-limit", torque_limit, torque_limit_flag)
-    v["out"] = None if out is None else check_file("--out", out)
-    v["figures"] = None if figures is None else check_dir("--figures", figures)
-    return v
-
-
-def coarse_step_option(text) -> str | float | None:
-    """``--coarse-dt``: ``"auto"``, or a finite step >= 0 s (0: no coarse stage, returned as None).
-
-    Raises:
-        InputError: anything else.
-    """
-    if text == "auto":
-        return "auto"
-    try:
-        x = flags.nonnegative_float(str(text))
-    except argparse.ArgumentTypeError as exc:
-        raise InputError(f"--coarse-dt: must be 'auto', 0 (no coarse stage) or a step in s; {exc}") from None
-    return x if x > 0 else None
-
-
-def coarse_dt_flag(text: str):
-    """An argparse type for ``--coarse-dt``: ``auto`` or a finite number of seconds >= 0."""
-    try:
-        coarse_step_option(text)
-    except InputError as exc:
-        raise argparse.ArgumentTypeError(str(exc).removeprefix("--coarse-dt: ")) from None
-    return text if text == "auto" else float(text)
-
-
-budget_flag = flags.number(low=0, high=BUDGET_MAX_S, low_open=True)  # s; an auto start's search time
-torque_limit_flag = flags.number(low=0, high=1e6)  # N m; 0: unlimited; the case schema's largest limit
-
-
-def _prepare(*, case, case_file, method, seed, out, max_iter, restarts, wide_restarts, global_restarts, coarse_dt, dt,
-             duration, range_deg, figures, no_figures, start, start_term, torque_limit):
+def _prepare(o: PlanJob):
     """(case, problem, plan file, planner options), every option checked before any work.
 
     Raises:
         CaseError, InputError, ValueError: an option that cannot run.
     """
-    v = check_options(method=method, seed=seed, max_iter=max_iter, restarts=restarts, wide_restarts=wide_restarts,
-                      global_restarts=global_restarts, coarse_dt=coarse_dt, dt=dt, start=start, start_term=start_term,
-                      torque_limit=torque_limit, out=out, figures=figures, no_figures=no_figures)
-    c = load_case(case_file if case_file else case)
-    if duration is not None or range_deg is not None:
-        c = with_overrides(c, duration=duration, range_deg=range_deg)
-    why = check_rollout_dt(v["dt"], c.duration)
+    if o.start in ("rest", AUTO) and o.start_term is not None:
+        raise InputError(f"--start-term: the start term belongs to the natural and brake starts, not to --start {o.start}")
+    if o.figures is not None and o.no_figures:
+        raise InputError("--figures: given with --no-figures")
+    start, start_term, method = o.start, o.start_term, o.method
+    c = case_for(o.case, o.case_file)
+    if o.duration is not None or o.range_deg is not None:
+        c = with_overrides(c, duration=o.duration, range_deg=o.range_deg)
+    why = check_rollout_dt(o.dt, c.duration)
     if why:
         raise InputError(f"--dt: {why}")
     model = load_model()
-    lim = v["torque_limit"]
-    problem = PlanProblem(model, c, dt=v["dt"], torque_limit="case" if lim is None else (lim if lim > 0 else None))
+    lim = o.torque_limit
+    problem = PlanProblem(model, c, dt=o.dt, torque_limit="case" if lim is None else (lim if lim > 0 else None))
     if start == AUTO:
         c = dataclasses.replace(c, trajectory={**c.trajectory, "start": AUTO})
     elif start is not None or start_term is not None:
-        problem.family = case_family(model, c, problem.state, start=start, start_term=v["start_term"])
-    plan_path = v["out"] or check_file("--out", Path("out/plans") / f"{c.name}_{method}.json")
-    opts = method_options(method, max_iter=v["max_iter"] or CLI_MAX_ITER[method], restarts=v["restarts"],
-                          wide_restarts=v["wide_restarts"], global_restarts=v["global_restarts"], coarse_dt=v["coarse_dt"])
+        problem.family = case_family(model, c, problem.state, start=start, start_term=start_term)
+    plan_path = o.out or check_file("--out", Path("out/plans") / f"{c.name}_{method}.json")
+    coarse = None if o.coarse_dt == 0 else o.coarse_dt  # 0: no coarse stage
+    opts = method_options(method, max_iter=o.max_iter or CLI_MAX_ITER[method], restarts=o.restarts,
+                          wide_restarts=o.wide_restarts, global_restarts=o.global_restarts, coarse_dt=coarse)
     return c, problem, plan_path, opts
 
 

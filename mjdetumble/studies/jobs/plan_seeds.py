@@ -2,35 +2,57 @@
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
-from mjdetumble.model.cases import CaseError, load_case
+from mjdetumble.model.cases import CaseError, case_for
 from mjdetumble.model.params import load_model
 from mjdetumble.planning.optimizers import METHODS
-from mjdetumble.planning.problem import seed_study
-from mjdetumble.studies.jobs.run_checks import InputError, check_file, check_value
-from mjdetumble.util import flags
+from mjdetumble.planning.optimizers.defaults import CLI_MAX_ITER
+from mjdetumble.studies.jobs.options import ITER_MAX, CaseFlags
+from mjdetumble.studies.jobs.run_checks import InputError, check_file, parse_given, refuse_given
+from mjdetumble.studies.seed_study import seed_study
+from mjdetumble.util import options as opt
 
 
-def run(
-    *,
-    case: str = "1",
-    case_file: str | Path | None = None,
-    seeds: list[int] = (0, 1, 2, 3),
-    methods: list[str] = ("gn", "pso"),
-    pso_max_iter: int = 300,
-    json: str | Path | None = None,
-) -> int:
+@dataclasses.dataclass(frozen=True)
+class PlanSeedsJob(CaseFlags):
+    """The options of ``scripts/plan_seeds.py`` and ``run``."""
+
+    seeds: tuple = opt.option((0, 1, 2, 3), "seeds", kind="seed", nargs="+")
+    methods: tuple = opt.option(("gn", "pso"), "planners", kind="choice", choices=tuple(sorted(METHODS)), nargs="+")
+    pso_max_iter: int = opt.option(CLI_MAX_ITER["pso"], "PSO iteration budget per seed", kind="int", low=0, low_open=True,
+                                   high=ITER_MAX, why="[choice] the paper's budget is 200")
+    json: Path | None = opt.option(None, "study file (default out/seeds_<case>.json)", kind="out_file")
+
+
+OPTIONS = PlanSeedsJob  # the job's options, declared once (tests/test_options.py walks every job's)
+
+
+def parser(description: str | None = None) -> argparse.ArgumentParser:
+    """The command line of ``scripts/plan_seeds.py``, built from ``PlanSeedsJob``."""
+    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    opt.add_arguments(ap, PlanSeedsJob)
+    return ap
+
+
+def main(argv: list[str] | None = None, *, description: str | None = None) -> int:
+    """``scripts/plan_seeds.py``: parse, refuse flags that cannot apply together, run."""
+    ap = parser(description)
+    args, given = parse_given(ap, argv)
+    refuse_given(ap, given, ("pso_max_iter",), allowed="pso" in args.methods, why="PSO's budget, given without pso in "
+                 "--methods")
+    return run(**vars(args))
+
+
+def run(**options) -> int:
     """Plan a case with each method over the seeds, print one line per run and a summary per method.
 
     Args:
-        case: packaged case name or number (ignored when ``case_file`` is given).
-        case_file: a case TOML file.
-        seeds: the seeds.
-        methods: planner names.
-        pso_max_iter: PSO's iteration budget per seed (Gauss-Newton runs with its library defaults).
-        json: study file (default ``out/seeds_<case>.json``), rewritten atomically after every run.
+        **options: ``PlanSeedsJob``'s fields (docs/inputs.md, "Command-line options"); the study file is rewritten
+            atomically after every run.
 
     Returns:
         0; 2 (``error: ...`` on stderr, nothing run or written) for options that cannot run: a
@@ -38,7 +60,8 @@ def run(
         unwritable study file, an unknown or invalid case.
     """
     try:
-        c, out, chosen, seeds = _check(case, case_file, seeds, methods, pso_max_iter, json)
+        o = opt.from_kwargs(PlanSeedsJob, options)
+        c, out, chosen, seeds = _check(o.case, o.case_file, o.seeds, o.methods, o.pso_max_iter, o.json)
     except (CaseError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -58,17 +81,11 @@ def _check(case, case_file, seeds, methods, pso_max_iter, json):
     Raises:
         CaseError, InputError: naming the option.
     """
-    seeds = [check_value("--seeds", s, flags.seed) for s in seeds]
-    methods = list(methods)
+    seeds, methods = list(seeds), list(methods)
     for option, values in (("--seeds", seeds), ("--methods", methods)):
         if not values or len(set(values)) != len(values):
             raise InputError(f"{option}: give at least one, each once, got {values}")
-    unknown = [m for m in methods if m not in METHODS]
-    if unknown:
-        raise InputError(f"--methods: unknown planner {unknown[0]!r}; choose from {sorted(METHODS)}")
-    budget = check_value("--pso-max-iter", pso_max_iter, flags.positive_int)
-    out = None if json is None else check_file("--json", json)
-    c = load_case(case_file if case_file else case)
-    out = out or check_file("--json", Path("out") / f"seeds_{c.name}.json")
-    budgets = {"pso": {"max_iter": budget}}  # method -> its options in the study
+    c = case_for(case, case_file)
+    out = json or check_file("--json", Path("out") / f"seeds_{c.name}.json")
+    budgets = {"pso": {"max_iter": pso_max_iter}}  # method -> its options in the study
     return c, out, {m: budgets.get(m, {}) for m in methods}, seeds

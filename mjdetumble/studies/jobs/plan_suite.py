@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -11,11 +13,11 @@ from mjdetumble.model.cases import CaseError, packaged_cases
 from mjdetumble.model.params import load_model
 from mjdetumble.planning.capture import CaptureOptions
 from mjdetumble.studies.capture_suite import SUITE_FORMAT, run_suite
-from mjdetumble.studies.jobs.plan import budget_flag
-from mjdetumble.studies.jobs.run_checks import InputError, check_value
+from mjdetumble.studies.jobs.options import CaptureFlags, RunnerFlags
+from mjdetumble.studies.jobs.run_checks import InputError
 from mjdetumble.studies.robustness.draws import RobustnessError
 from mjdetumble.studies.robustness.runner import Runner
-from mjdetumble.util import flags
+from mjdetumble.util import options as opt
 from mjdetumble.util.atomic import atomic_write_json
 from mjdetumble.util.outputs import staged_folder
 
@@ -41,40 +43,59 @@ def _check_out(out: Path) -> None:
                              "replaced whole: choose another folder")
 
 
-def run(*, seed: int = 0, n: int = 48, cases: tuple[str, ...] = ("case1", "case2"), track: int = 0,
-        workers: int | None = None, scheduler: str | None = None, out: str | Path | None = None,
-        budget: float = CaptureOptions.budget_s, quiet: bool = False) -> int:
+N_MAX = 10_000  # [choice] captures: at a median of 6-12 s and a p95 of 55 s per plan, a week on two cores
+
+
+@dataclasses.dataclass(frozen=True)
+class PlanSuiteJob(CaptureFlags, RunnerFlags):
+    """The options of ``scripts/plan_suite.py`` and ``run``."""
+
+    seed: int = opt.option(0, "the suite's seed (the captures' and the planner's)", kind="seed")
+    n: int = opt.option(48, "captures, split evenly over --cases", kind="int", low=0, low_open=True, high=N_MAX,
+                        why="a week of planning on two cores")
+    cases: tuple = opt.option(("case1", "case2"), "packaged cases to draw from", kind="choice",
+                              choices=tuple(packaged_cases()), nargs="+")
+    track: int = opt.option(0, "track the first K plans in MuJoCo", kind="int", low=0, high=N_MAX, why="at most --n")
+    out: Path | None = opt.option(None, "output folder (default out/capture_suite/s<seed>), replaced whole", kind="out_dir")
+    quiet: bool = opt.option(False, "no progress lines", kind="bool")
+
+
+OPTIONS = PlanSuiteJob  # the job's options, declared once (tests/test_options.py walks every job's)
+
+
+def parser(description: str | None = None) -> argparse.ArgumentParser:
+    """The command line of ``scripts/plan_suite.py``, built from ``PlanSuiteJob``."""
+    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    opt.add_arguments(ap, PlanSuiteJob)
+    return ap
+
+
+def main(argv: list[str] | None = None, *, description: str | None = None) -> int:
+    """``scripts/plan_suite.py``: parse and run."""
+    return run(**vars(parser(description).parse_args(argv)))
+
+
+def run(**options) -> int:
     """Draw, plan (and track) a capture suite; write ``<out>/suite.json`` with captures/, plans/ and track/.
 
     Args:
-        seed: the suite's seed (the captures' and the planner's).
-        n: captures, split evenly over ``cases``.
-        cases: packaged cases to draw from.
-        track: how many of the planned captures to track in MuJoCo (the first ones).
-        workers: local worker processes (default: the cores; 1 runs in this process).
-        scheduler: a Dask scheduler address instead of local workers.
-        out: output folder (default out/capture_suite/s<seed>), replaced whole.
-        budget: each capture's search time, s.
-        quiet: no progress lines.
+        **options: ``PlanSuiteJob``'s fields (docs/inputs.md, "Command-line options"); ``out`` is replaced whole.
 
     Returns:
         0 when the suite ran (whatever it planned), 2 for options that cannot run (nothing written).
     """
     try:
-        seed = check_value("--seed", seed, flags.seed)
-        n = check_value("--n", n, flags.positive_int)
-        track = check_value("--track", track, flags.nonnegative_int)
-        budget = check_value("--budget", budget, budget_flag)
-        if workers is not None:
-            workers = check_value("--workers", workers, flags.positive_int)
-        cases = tuple(cases)
-        bad = [c for c in cases if c not in packaged_cases()]
-        if bad or len(set(cases)) != len(cases) or not cases:
+        o = opt.from_kwargs(PlanSuiteJob, options)
+        seed, n, track, budget, cases, quiet = o.seed, o.n, o.track, o.budget, o.cases, o.quiet
+        if len(set(cases)) != len(cases):
             raise InputError(f"--cases: distinct packaged cases {packaged_cases()}, got {list(cases)}")
+        if o.workers and o.scheduler:
+            raise InputError("--workers: given with --scheduler (the cluster's workers run the trials)")
+        out, workers, scheduler = o.out, o.workers, o.scheduler
         out = Path(out) if out is not None else default_out(seed)
         _check_out(out)
         runner = Runner(workers=workers, scheduler=scheduler)
-    except (InputError, RobustnessError) as exc:
+    except (ValueError, RobustnessError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     echo = (lambda _line: None) if quiet else (lambda line: print(line, flush=True))

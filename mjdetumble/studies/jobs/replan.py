@@ -9,6 +9,8 @@ closed-loop figure of finished sweeps.
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
 import json as jsonlib
 import sys
 import time
@@ -18,54 +20,32 @@ from typing import Iterable
 import numpy as np
 
 from mjdetumble.control.sensors import sensor_noise as noise_model
-from mjdetumble.model.cases import CaseError, load_case
+from mjdetumble.model.cases import CaseError, case_for
 from mjdetumble.model.params import load_model
-from mjdetumble.planning.problem import PlanError, load_plan, plan_path_for
-from mjdetumble.studies import replan as RP
+from mjdetumble.planning.plan_file import PlanError
+from mjdetumble.planning.problem import resolve_plan
 from mjdetumble.studies import tracking
 from mjdetumble.studies.replan.figures import open_vs_closed
+from mjdetumble.studies.replan.options import ReplanOptions
 from mjdetumble.studies.replan.sweep import sweep as replan_sweep
+from mjdetumble.studies.replan.trial import plan_family, run_trial
 from mjdetumble.studies.robustness import RobustnessError, Runner, check_levels
+from mjdetumble.util import options as opt
 from mjdetumble.util.atomic import atomic_savez, atomic_write_json
-
-DEFAULT_REPLAN_AT = RP.ReplanOptions().replan_at  # s
-_T = tracking.TrackOptions()  # the tracker's defaults
-
-
-def add_replan_arguments(parser, *, sweep: bool = True) -> None:
-    """The closed loop's command-line options (``--replan``, ``--replan-at``, ``--id-window``, ``--sensor-noise``).
-
-    Args:
-        parser: an argparse parser (``track.py`` or ``robustness.py``).
-        sweep: whether the parser is the sweep's (only the help text differs).
-    """
-    from mjdetumble.util import flags
-
-    g = parser.add_argument_group("closed loop (issue 19, docs/replanning.md)")
-    what = "every plant" if sweep else "the plant"
-    g.add_argument("--replan", action="store_true",
-                   help=f"identify {what}'s inertia from the motion and re-plan the rest of the maneuver on it")
-    g.add_argument("--replan-at", type=flags.positive_float, nargs="+", default=list(DEFAULT_REPLAN_AT), metavar="T",
-                   help=f"re-plan times, s (default {' '.join(f'{t:g}' for t in DEFAULT_REPLAN_AT)})")
-    g.add_argument("--id-window", type=flags.positive_float, metavar="S",
-                   help="seconds of samples each identification fits (default: all since capture)")
-    g.add_argument("--sensor-noise", metavar="LEVEL",
-                   help="sensor noise: none (default), typical (control.sensors.TYPICAL) or a factor on typical")
 
 
 def _case_and_plan(case, case_file, plan):
     """(case, model, plan, plan path), the plan checked against the case and model (its own family)."""
-    the_case = load_case(Path(case_file) if case_file else case)
-    path = plan_path_for(the_case.name, plan, case_file)
+    the_case = case_for(case, case_file)
     model = load_model()
     # the plan runs in the family it was made in (replan.plan_family), so the case's family is not imposed
-    the_plan = load_plan(path, case=the_case, model=model, family=None)
+    the_plan, path = resolve_plan(the_case, model, plan, case_file=case_file, family=None)
     return the_case, model, the_plan, path
 
 
-def replan_options(*, replan_at: Iterable[float], id_window: float | None, sensor_noise, noise_seed: int = 0) -> RP.ReplanOptions:
+def replan_options(*, replan_at: Iterable[float], id_window: float | None, sensor_noise, noise_seed: int = 0) -> ReplanOptions:
     """The closed loop's options from the command-line values (``sensor_noise``: "none", "typical" or a factor)."""
-    return RP.ReplanOptions(replan_at=tuple(float(t) for t in replan_at), id_window=id_window,
+    return ReplanOptions(replan_at=tuple(float(t) for t in replan_at), id_window=id_window,
                             sensor_noise=noise_model(sensor_noise), noise_seed=int(noise_seed))
 
 
@@ -86,12 +66,12 @@ def _print_record(rec: dict) -> None:
           f"momentum drift {rec['momentum_drift']:.2e}; wall {rec['wall_s']:.1f} s")
 
 
-def track(*, case="1", case_file=None, plan=None, out=None, json=None, coast=_T.coast, coast_dt=_T.coast_dt,
-          inertia_error: float = 0.0, seed: int = 0, control_dt: float = _T.control_dt,
-          lock_control_dt: float = _T.lock_control_dt, hold: str = _T.hold,
-          until: float | None = None, replan_at: Iterable[float] = DEFAULT_REPLAN_AT, id_window: float | None = None,
-          sensor_noise: str | None = None, quiet: bool = False) -> int:
+def track(*, case, case_file, plan, out, json, coast, coast_dt, inertia_error: float, seed: int, control_dt: float,
+          lock_control_dt: float, hold: str, until: float | None, replan_at: Iterable[float], id_window: float | None,
+          sensor_noise: str | None, quiet: bool) -> int:
     """One closed-loop run (``track.py --replan``): the plant of ``inertia_error`` and ``seed`` (the open-loop run's).
+
+    The options are ``jobs.track.TrackJob``'s (checked there; their defaults and bounds are declared there).
 
     Writes <out>/metrics.json (or ``json``) and <out>/history.npz; out defaults to out/<case>_replan.
 
@@ -111,8 +91,8 @@ def track(*, case="1", case_file=None, plan=None, out=None, json=None, coast=_T.
     out_dir = Path(out) if out else Path("out") / f"{the_case.name}_replan"
     print(f"closed-loop tracking of {the_case.name} ({path}): plant inertia error {inertia_error:g} (seed {seed}); "
           f"re-plan at {', '.join(f'{t:g}' for t in options.replan_at)} s; sensors {sensor_noise or 'exact'}", flush=True)
-    fam = RP.plan_family(model, the_case, the_plan)
-    rec = RP.run_trial(the_case, the_plan, model=model, error=inertia_error, trial=0, seed=0, options=options,
+    fam = plan_family(model, the_case, the_plan)
+    rec = run_trial(the_case, the_plan, model=model, error=inertia_error, trial=0, seed=0, options=options,
                        track=track_opts, history=True, family=fam, plant_seed=seed)
     if rec["status"] != "ok":
         print(f"error: the closed-loop run failed, nothing written: {rec['message']}", file=sys.stderr)
@@ -128,12 +108,12 @@ def track(*, case="1", case_file=None, plan=None, out=None, json=None, coast=_T.
     return 0
 
 
-def sweep(*, case="1", case_file=None, plan=None, error=(0.01, 0.03), trials: int = 20, seed: int = 0,
-          workers: int | None = None, scheduler: str | None = None, out=None, json=None,
-          coast: float = _T.coast, coast_dt: float | None = _T.coast_dt, until: float | None = None,
-          replan_at: Iterable[float] = DEFAULT_REPLAN_AT, id_window: float | None = None, sensor_noise: str | None = None,
-          quiet: bool = False) -> int:
+def sweep(*, case, case_file, plan, error, trials: int, seed: int, workers: int | None, scheduler: str | None, out, json,
+          coast: float, coast_dt: float | None, until: float | None, replan_at: Iterable[float], id_window: float | None,
+          sensor_noise: str | None, quiet: bool) -> int:
     """The closed-loop sweep (``robustness.py --replan``): the open-loop sweep's plants and seeds, identified and re-planned.
+
+    The options are ``jobs.robustness.RobustnessJob``'s (checked there; their defaults and bounds are declared there).
 
     Writes <out>/robustness.json (or ``json``) and <out>/open_vs_closed.png; out defaults to
     out/robustness/<case>_replan (the open-loop sweep's folder is out/robustness/<case>).
@@ -194,21 +174,51 @@ def print_summary(res: dict) -> None:
               f"{g(s['id_locked_inertia_error_tf']['p95']):>12s} {g(s['replan_wall_s']['max']):>13s}")
 
 
-def run(*, closed: list[str | Path], open: list[str | Path] | None = None, out: str | Path = "open_vs_closed.png") -> int:  # noqa: A002
+@dataclasses.dataclass(frozen=True)
+class ReplanFigureJob:
+    """The options of ``scripts/replan.py`` and ``run``."""
+
+    closed: tuple = opt.option(None, "closed-loop results (one panel per case; required)", kind="in_file", nargs="+")
+    open: tuple | None = opt.option(None, "open-loop results of the same cases and seed", kind="in_file", nargs="+")
+    out: Path = opt.option(Path("open_vs_closed.png"), "the PNG", kind="out_file")
+
+
+OPTIONS = ReplanFigureJob  # the job's options, declared once (tests/test_options.py walks every job's)
+
+
+def parser(description: str | None = None) -> argparse.ArgumentParser:
+    """The command line of ``scripts/replan.py``, built from ``ReplanFigureJob`` (``--closed`` required)."""
+    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    opt.add_arguments(ap, ReplanFigureJob)
+    return ap
+
+
+def main(argv: list[str] | None = None, *, description: str | None = None) -> int:
+    """``scripts/replan.py``: parse and draw."""
+    ap = parser(description)
+    args = ap.parse_args(argv)
+    if not args.closed:
+        ap.error("the following arguments are required: --closed")
+    return run(**vars(args))
+
+
+def run(**options) -> int:
     """Draw the open- against closed-loop figure of finished sweeps (``scripts/replan.py``).
 
     Args:
-        closed: closed-loop results (``robustness.py --replan``); those of one case are one panel.
-        open: open-loop results (matched to the panels by case; a case without one shows the
-            first-order open-loop prediction stored with each closed-loop trial).
-        out: the PNG.
+        **options: ``ReplanFigureJob``'s fields: ``closed``, the closed-loop results (``robustness.py --replan``; those
+            of one case are one panel); ``open``, open-loop results (matched to the panels by case; a case without one
+            shows the first-order open-loop prediction stored with each closed-loop trial); ``out``, the PNG.
 
     Returns:
         0 done, 2 unreadable inputs.
     """
     try:
-        cl = [jsonlib.loads(Path(p).read_text()) for p in closed]
-        ol = [jsonlib.loads(Path(p).read_text()) for p in (open or [])]
+        o = opt.from_kwargs(ReplanFigureJob, options)
+        if not o.closed:
+            raise ValueError("--closed: give at least one closed-loop result")
+        cl = [jsonlib.loads(Path(p).read_text()) for p in o.closed]
+        ol = [jsonlib.loads(Path(p).read_text()) for p in (o.open or [])]
     except (OSError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -220,5 +230,5 @@ def run(*, closed: list[str | Path], open: list[str | Path] | None = None, out: 
         m["trials"] = max(m["trials"], c["trials"])
     opens = {o["case"]: o for o in ol}
     pairs = [(m, opens.get(name)) for name, m in merged.items()]
-    print(f"wrote {open_vs_closed(pairs, Path(out))}")
+    print(f"wrote {open_vs_closed(pairs, o.out)}")
     return 0

@@ -7,28 +7,39 @@ and the planned omega_s), ``omega_s_<e>pct.png`` per level and ``transverse_frac
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json as jsonlib
 import os
 import sys
 import time
 from pathlib import Path
-from typing import Iterable
 
 import numpy as np
 
-from mjdetumble.model.cases import Case, CaseError, load_case
+from mjdetumble.model.cases import Case, CaseError, case_for, load_case
 from mjdetumble.model.params import Model, load_model
-from mjdetumble.planning.problem import Plan, PlanError, load_plan, plan_path_for
+from mjdetumble.planning.plan_file import Plan, PlanError
+from mjdetumble.planning.problem import resolve_plan
 from mjdetumble.studies import robustness as R
 from mjdetumble.studies import tracking
-from mjdetumble.studies.jobs.run_checks import check_dir, check_file, check_replaceable, check_value, inside, staged
+from mjdetumble.studies.jobs.options import CaseFlags, ClosedLoopFlags, CoastFlags, RunnerFlags
+from mjdetumble.studies.jobs.run_checks import (
+    below_one,
+    check_dir,
+    check_file,
+    check_replaceable,
+    inside,
+    parse_given,
+    refuse_given,
+    staged,
+)
 from mjdetumble.studies.robustness.report import check_result
-from mjdetumble.util import flags
+from mjdetumble.util import options as opt
 from mjdetumble.util.atomic import atomic_savez, atomic_write_json
 from mjdetumble.util.outputs import staged_folder
 
-DEFAULT_COAST = tracking.TrackOptions().coast  # s, the tracker's default coast after tf
+TRIALS_MAX = 10_000  # [choice] two levels of 10,000 trials at about 15 s each: two days on two cores
 _HISTORIES = "histories.npz"
 _RESULT = "robustness.json"
 _FILES = (_RESULT, _HISTORIES, "omega_s_*pct.png", "transverse_fraction.png")  # what a sweep writes into its folder
@@ -39,70 +50,87 @@ def default_out(case_name: str) -> Path:
     return Path("out") / "robustness" / case_name
 
 
-def run(
-    *,
-    case: str = "1",
-    case_file: str | Path | None = None,
-    plan: str | Path | None = None,
-    error: Iterable[float] = (0.01, 0.03),
-    trials: int = 20,
-    seed: int = 0,
-    workers: int | None = None,
-    scheduler: str | None = None,
-    out: str | Path | None = None,
-    json: str | Path | None = None,
-    coast: float = DEFAULT_COAST,
-    coast_dt: float | None = tracking.TrackOptions.coast_dt,
-    until: float | None = None,
-    no_bound: bool = False,
-    quiet: bool = False,
-    replot: bool = False,
-    replan: bool = False,
-    replan_at: Iterable[float] = (20.0,),
-    id_window: float | None = None,
-    sensor_noise: str | None = None,
-) -> int:
+@dataclasses.dataclass(frozen=True)
+class _Files:
+    """The sweep's plan, levels, trials and where it runs and writes."""
+
+    plan: Path | None = opt.option(None, "plan file (default: the plan shipped for the case)", kind="in_file")
+    error: tuple = opt.option((0.01, 0.03), "relative inertia error levels, each in [0, 1) (the paper's 1% and 3%)",
+                              parse=below_one, low=0, high=1, high_open=True, nargs="+", metavar="E")
+    trials: int = opt.option(20, "trials per level", kind="int", low=0, low_open=True, high=TRIALS_MAX,
+                             why="two levels of 10,000 trials take about two days on two cores")
+    seed: int = opt.option(0, "sweep seed", kind="seed")
+    out: Path | None = opt.option(None, "output folder (default out/robustness/<case>)", kind="out_dir")
+    json: Path | None = opt.option(None, "result file (default <out>/robustness.json)", kind="out_file")
+
+
+@dataclasses.dataclass(frozen=True)
+class RobustnessJob(ClosedLoopFlags, CoastFlags, RunnerFlags, _Files, CaseFlags):
+    """The options of ``scripts/robustness.py`` and ``run``."""
+
+    no_bound: bool = opt.option(False, "skip the first-order worst-case bound (65 rollouts)", kind="bool")
+    quiet: bool = opt.option(False, "no progress bar", kind="bool")
+    replot: bool = opt.option(False, "only redraw the figures and reprint the summary of the result in --out (or --json); "
+                              "runs nothing", kind="bool")
+
+
+OPTIONS = RobustnessJob  # the job's options, declared once (tests/test_options.py walks every job's)
+
+
+# what --replot ignores (it only redraws an existing result): refused with it
+_RUN_ONLY = ("plan", "error", "trials", "seed", "workers", "scheduler", "coast", "coast_dt", "until", "no_bound", "replan",
+             "replan_at", "id_window", "sensor_noise")
+_REPLAN_ONLY = ("replan_at", "id_window", "sensor_noise")  # options of the closed loop: refused without --replan
+
+
+def parser(description: str | None = None) -> argparse.ArgumentParser:
+    """The command line of ``scripts/robustness.py``, built from ``RobustnessJob``."""
+    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    opt.add_arguments(ap, RobustnessJob)
+    return ap
+
+
+def main(argv: list[str] | None = None, *, description: str | None = None) -> int:
+    """``scripts/robustness.py``: parse, refuse flags that cannot apply together, run."""
+    ap = parser(description)
+    args, given = parse_given(ap, argv)
+    refuse_given(ap, given, _RUN_ONLY, allowed=not args.replot,
+                 why="options of a run, given with --replot (it only redraws; runs nothing)")
+    refuse_given(ap, given, _REPLAN_ONLY, allowed=args.replan, why="options of the closed loop, given without --replan")
+    refuse_given(ap, given, ("no_bound",), allowed=not args.replan, why="--replan computes no bound")
+    return run(**vars(args))
+
+
+def run(**options) -> int:
     """Run the sweep (or, with ``replot``, redraw an existing result) and write its files.
 
     Args:
-        case: packaged case name or number.
-        case_file: a case TOML file instead (needs ``plan``).
-        plan: plan file (default: the plan shipped for the case).
-        error: relative inertia error levels, each in [0, 1).
-        trials: trials per level (>= 1).
-        seed: sweep seed (>= 0).
-        workers: local worker processes (default: the cores; 1 runs in this process).
-        scheduler: a Dask scheduler address (``tcp://host:8786``) instead of local workers.
-        out: output folder (default out/robustness/<case>).
-        json: result file (default <out>/robustness.json).
-        coast: seconds simulated after tf, joints locked.
-        coast_dt: the plant timestep of the coast, s (``TrackOptions.coast_dt``; 0.0005: the plant's own).
-        until: stop every trial at this time, s (a preview).
-        no_bound: skip the first-order worst-case bound (65 rollouts).
-        quiet: no progress bar.
-        replot: only redraw the figures and reprint the summary of the result in ``out`` (or ``json``).
-        replan: closed loop (issue 19): each plant identified and re-planned (``jobs.replan.sweep``;
-            default folder out/robustness/<case>_replan, the same JSON summary; no bound).
-        replan_at: with ``replan``, the re-plan times, s.
-        id_window: with ``replan``, seconds of samples each identification fits (None: all since capture).
-        sensor_noise: with ``replan``, the sensors: "none" (default), "typical" or a factor on it.
+        **options: ``RobustnessJob``'s fields (the command line's ``dest`` names; docs/options.md), each checked by its
+            flag's rule; unknown names are a TypeError. With ``replot`` only the figures and the summary of the result
+            in ``out`` (or ``json``) are redrawn; with ``replan`` each plant is identified and re-planned
+            (``jobs.replan.sweep``; default folder out/robustness/<case>_replan, the same JSON summary; no bound).
 
     Returns:
         The exit code: 0 done, 2 bad input or a runner that cannot start (nothing written; the inputs and the
         outputs are checked before any work), 130 interrupted (nothing written: the folder is staged whole).
     """
-    if replot:
-        return _replot(case, case_file, out, json)
-    if replan:
+    try:
+        o = opt.from_kwargs(RobustnessJob, options)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if o.replot:
+        return _replot(o.case, o.case_file, o.out, o.json)
+    if o.replan:
         from mjdetumble.studies.jobs.replan import sweep as replan_sweep
 
-        return replan_sweep(case=case, case_file=case_file, plan=plan, error=error, trials=trials, seed=seed, workers=workers,
-                            scheduler=scheduler, out=out, json=json, coast=coast, coast_dt=coast_dt, until=until,
-                            replan_at=replan_at,
-                            id_window=id_window, sensor_noise=sensor_noise, quiet=quiet)
+        keys = ("case", "case_file", "plan", "error", "trials", "seed", "workers", "scheduler", "out", "json", "coast",
+                "coast_dt", "until", "replan_at", "id_window", "sensor_noise", "quiet")
+        return replan_sweep(**{k: getattr(o, k) for k in keys})
+    coast, until, trials, seed = o.coast, o.until, o.trials, o.seed
     try:
-        job = _prepare(case, case_file, plan, error, trials, seed, workers, scheduler, coast, coast_dt, until)
-        out_dir, json_path = _outputs(job.case, out, json)
+        job = _prepare(o.case, o.case_file, o.plan, o.error, trials, seed, o.workers, o.scheduler, coast, o.coast_dt, until)
+        out_dir, json_path = _outputs(job.case, o.out, o.json)
     except (CaseError, PlanError, tracking.TrackingError, R.RobustnessError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -111,12 +139,12 @@ def run(
           f"{', '.join(f'{100 * e:g}%' for e in job.errors)}, seed {seed}; {job.case.duration:g} s maneuver + "
           f"{coast:g} s coast" + (f", stopped at {until:g} s" if until else ""), flush=True)
     t0 = time.perf_counter()
-    bars = _ProgressBars(quiet)
+    bars = _ProgressBars(o.quiet)
     try:
         with job.runner:
             print(f"  running on {job.runner.description}", flush=True)
             sw = R.sweep(job.case, job.plan, model=job.model, errors=job.errors, trials=trials, seed=seed,
-                         options=job.options, runner=job.runner, bound=not no_bound, progress=bars)
+                         options=job.options, runner=job.runner, bound=not o.no_bound, progress=bars)
     except R.RobustnessError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -164,14 +192,9 @@ def _prepare(case, case_file, plan, error, trials, seed, workers, scheduler, coa
             whose recorded cost is not its own too).
     """
     errors = R.check_levels(error)
-    check_value("--trials", trials, flags.positive_int)
-    check_value("--seed", seed, flags.seed)
-    if workers is not None:
-        check_value("--workers", workers, flags.positive_int)
-    the_case = load_case(Path(case_file) if case_file else case)
-    plan_path = plan_path_for(the_case.name, plan, case_file)
+    the_case = case_for(case, case_file)
     model = load_model()
-    the_plan = load_plan(plan_path, case=the_case, model=model)
+    the_plan, plan_path = resolve_plan(the_case, model, plan, case_file=case_file)
     options = tracking.TrackOptions(coast=coast, coast_dt=coast_dt, stop_time=until)
     # checks the options on the plant; the nominal reference
     setup = tracking.prepare(the_case, the_plan, model=model, options=options)

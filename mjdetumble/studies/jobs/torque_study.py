@@ -2,51 +2,68 @@
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
 from pathlib import Path
 
-from mjdetumble.model.cases import load_case
+from mjdetumble.model.cases import CaseError, load_case
 from mjdetumble.model.params import load_model
 from mjdetumble.planning.optimizers import method_options
 from mjdetumble.planning.optimizers.defaults import CLI_MAX_ITER
-from mjdetumble.studies.jobs.run_checks import InputError, check_file, check_value
+from mjdetumble.studies.jobs.options import TORQUE_MAX, RestartFlags
+from mjdetumble.studies.jobs.run_checks import InputError
 from mjdetumble.studies.torque_study import FAMILIES, LIMITS_NM, markdown, sweep
-from mjdetumble.util import flags
+from mjdetumble.util import options as opt
 from mjdetumble.util.atomic import atomic_write_text
 
 # --quick: Case 1 only, a small Gauss-Newton budget (Case 1 plans in 5-20 iterations from the local pool)
-QUICK = {"cases": ["1"], "max_iter": 30, "wide_restarts": 2, "global_restarts": 0}
+QUICK = {"cases": ("1",), "max_iter": 30, "wide_restarts": 2, "global_restarts": 0}
 
 
-def run(
-    *,
-    cases: list[str] = ("1", "2"),
-    families: list[str] = FAMILIES,
-    limits: list[float] = tuple(0.0 if v is None else v for v in LIMITS_NM),
-    seed: int = 0,
-    max_iter: int | None = None,
-    restarts: int = 1,
-    wide_restarts: int = 20,
-    global_restarts: int = 3,
-    json: str | Path = "out/torque_study.json",
-    markdown_out: str | Path | None = None,
-    quick: bool = False,
-    quiet: bool = False,
-) -> int:
+@dataclasses.dataclass(frozen=True)
+class TorqueStudyJob(RestartFlags):
+    """The options of ``scripts/torque_study.py`` and ``run``."""
+
+    cases: tuple = opt.option(("1", "2"), "packaged case names or numbers, or case files", kind="text", nargs="+")
+    families: tuple = opt.option(FAMILIES, "trajectory starts: rest (the paper's theta_ddot(0) = 0) and/or natural (zero "
+                                 "torque at capture)", kind="choice", choices=FAMILIES, nargs="+")
+    limits: tuple = opt.option(tuple(0.0 if v is None else v for v in LIMITS_NM), "joint-torque limits, one for all "
+                               "selected joints; 0 = unlimited", unit="N m", low=0, high=TORQUE_MAX,
+                               why="the case schema's joint-torque bound", nargs="+")
+    seed: int = opt.option(0, "planning seed", kind="seed")
+    json: Path = opt.option(Path("out/torque_study.json"), "study file", kind="out_file")
+    markdown_out: Path | None = opt.option(None, "Markdown tables (default: the study file with .md)", kind="out_file",
+                                           flag="--markdown")
+    quick: bool = opt.option(False, "Case 1 only, small Gauss-Newton budget (a test run)", kind="bool")
+    quiet: bool = opt.option(False, "no progress lines", kind="bool")
+
+
+OPTIONS = TorqueStudyJob  # the job's options, declared once (tests/test_options.py walks every job's)
+
+
+def parser(description: str | None = None) -> argparse.ArgumentParser:
+    """The command line of ``scripts/torque_study.py``, built from ``TorqueStudyJob``."""
+    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    opt.add_arguments(ap, TorqueStudyJob)
+    return ap
+
+
+def main(argv: list[str] | None = None, *, description: str | None = None) -> int:
+    """``scripts/torque_study.py``: parse and run (a bad case or output is a usage error)."""
+    ap = parser(description)
+    args = ap.parse_args(argv)
+    try:
+        return run(**vars(args))
+    except (CaseError, InputError) as exc:
+        ap.error(str(exc))
+
+
+def run(**options) -> int:
     """Run the sweep (see scripts/torque_study.py), print progress, write the JSON and the Markdown table.
 
     Args:
-        cases: packaged case names or numbers, or case files.
-        families: trajectory starts (``"rest"``: the paper's, ``"natural"``).
-        limits: joint-torque limits, N m, one for every selected joint (0: unlimited).
-        seed: planning seed.
-        max_iter: Gauss-Newton iterations per attempt (default ``CLI_MAX_ITER["gn"]``, as scripts/plan.py).
-        restarts: attempts from the local start pool.
-        wide_restarts: then attempts from the wide pool.
-        global_restarts: then attempts from the uniform pool.
-        json: the study file (``mjdetumble.studies.torque_study``), rewritten atomically after every case and family.
-        markdown_out: the Markdown tables (default: the study file with ``.md``).
-        quick: Case 1 only with a small budget (``QUICK``; overrides ``cases``, ``max_iter`` and the pools).
-        quiet: no progress lines (the tables are still printed).
+        **options: ``TorqueStudyJob``'s fields (docs/inputs.md, "Command-line options"); ``quick``: Case 1 only with a
+            small budget (``QUICK``; overrides ``cases``, ``max_iter`` and the pools).
 
     Returns:
         0 (infeasible limits are results, not errors).
@@ -55,20 +72,16 @@ def run(
         InputError: a bad option value or an output that cannot be written.
         CaseError: an unknown or invalid case.
     """
-    if quick:
-        cases, max_iter = QUICK["cases"], QUICK["max_iter"]
-        wide_restarts, global_restarts = QUICK["wide_restarts"], QUICK["global_restarts"]
-    seed = check_value("--seed", seed, flags.seed)
-    for name, v in (("--restarts", restarts), ("--wide-restarts", wide_restarts), ("--global-restarts", global_restarts)):
-        check_value(name, v, flags.nonnegative_int)
-    if max_iter is not None:
-        check_value("--max-iter", max_iter, flags.positive_int)
-    lims = [check_value("--limits", v, flags.nonnegative_float) for v in limits]
-    bad = [f for f in families if f not in FAMILIES]
-    if bad or not families or not cases or not lims:
-        raise InputError(f"--cases, --families and --limits need at least one value (families from {list(FAMILIES)})")
-    out = check_file("--json", json)
-    md = check_file("--markdown", markdown_out) if markdown_out else out.with_suffix(".md")
+    try:
+        o = opt.from_kwargs(TorqueStudyJob, options)
+    except opt.OptionError as exc:
+        raise InputError(str(exc)) from None
+    if o.quick:
+        o = dataclasses.replace(o, **QUICK)
+    cases, families, lims, seed, max_iter = o.cases, o.families, o.limits, o.seed, o.max_iter
+    restarts, wide_restarts, global_restarts, quiet = o.restarts, o.wide_restarts, o.global_restarts, o.quiet
+    out = o.json
+    md = o.markdown_out or out.with_suffix(".md")
     loaded = [load_case(c) for c in cases]
     options = method_options("gn", max_iter=max_iter or CLI_MAX_ITER["gn"], restarts=restarts, wide_restarts=wide_restarts,
                              global_restarts=global_restarts, coarse_dt="auto")

@@ -12,36 +12,91 @@ import dataclasses
 import sys
 import time
 from pathlib import Path
-from typing import Iterable
 
 import numpy as np
 
-from mjdetumble.model.cases import Case, CaseError, load_case
+from mjdetumble.model.cases import Case, CaseError, case_for
 from mjdetumble.model.params import load_model
-from mjdetumble.planning.problem import Plan, PlanError, load_plan, plan_path_for
+from mjdetumble.planning.plan_file import Plan, PlanError
+from mjdetumble.planning.problem import resolve_plan
 from mjdetumble.sim.plant import PlantWarning
 from mjdetumble.studies import tracking
+from mjdetumble.studies.jobs.options import (
+    CaseFlags,
+    ClosedLoopFlags,
+    CoastFlags,
+    ControlFlags,
+    PlantFlags,
+    RenderFlags,
+    frame_size,
+)
 from mjdetumble.studies.jobs.run_checks import (
     InputError,
-    check_below_one,
     check_dir,
     check_file,
     check_replaceable,
-    check_value,
     inside,
+    parse_given,
+    refuse_given,
     staged,
 )
-from mjdetumble.util import flags
+from mjdetumble.util import options as opt
 from mjdetumble.util.atomic import atomic_savez, atomic_write_json
 from mjdetumble.util.outputs import staged_folder
 
 _PAPER_ERROR_DEG_S = 5e-6  # (deg/s) paper section 4.1: tracked vs planned base rate
 _TRANSVERSE_TARGET = 1e-3  # transverse fraction at the end (issue 5; printed as "1e-3")
-_D = tracking.TrackOptions()
 
 
 _FILES = ("metrics.json", "history.npz", "fig5_omega_s.png", "fig6_torques.png", "fig7_omega_error.png", "joint_error.png",
           "still.png", "track.mp4")  # what a run writes into its folder (an older run's are replaced with it)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Files:
+    """The job's own files: the plan it runs and where it writes."""
+
+    plan: Path | None = opt.option(None, "plan file (default: the plan shipped for the case, "
+                                   "mjdetumble/planning/plans/<case>.json)", kind="in_file")
+    out: Path | None = opt.option(None, "output folder (default out/<case>)", kind="out_dir")
+    json: Path | None = opt.option(None, "metrics file (default <out>/metrics.json)", kind="out_file")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrackJob(ClosedLoopFlags, RenderFlags, ControlFlags, PlantFlags, CoastFlags, _Files, CaseFlags):
+    """The options of ``scripts/track.py`` and ``run``: the shared groups (``jobs.options``) and the job's own."""
+
+    quiet: bool = opt.option(False, "no progress lines", kind="bool")
+
+
+OPTIONS = TrackJob  # the job's options, declared once (tests/test_options.py walks every job's)
+
+
+_RENDER_ONLY = ("camera", "shadows", "size", "fps", "clip_seconds")
+
+
+def parser(description: str | None = None) -> argparse.ArgumentParser:
+    """The command line of ``scripts/track.py``, built from ``TrackJob``."""
+    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    opt.add_arguments(ap, TrackJob)
+    return ap
+
+
+def main(argv: list[str] | None = None, *, description: str | None = None) -> int:
+    """``scripts/track.py``: parse, refuse flags that cannot apply together, run."""
+    ap = parser(description)
+    args, given = parse_given(ap, argv)
+    rendering = args.render or args.video is not None
+    refuse_given(ap, given, _RENDER_ONLY, allowed=rendering, why="render options, given without --render or --video")
+    refuse_given(ap, given, ("hold",), allowed=args.mode == "computed_torque",
+                 why="for --mode computed_torque only (the pd servos act inside every physics step)")
+    refuse_given(ap, given, ("seed",), allowed=args.inertia_error > 0,
+                 why="the seed of the plant's inertia perturbation, given without --inertia-error > 0")
+    refuse_given(ap, given, ("replan_at", "id_window", "sensor_noise"), allowed=args.replan,
+                 why="options of the closed loop, given without --replan")
+    refuse_given(ap, given, ("render", "video", "mode"), allowed=not args.replan,
+                 why="--replan runs the computed-torque tracker without figures or video")
+    return run(**vars(args))
 
 
 @dataclasses.dataclass
@@ -67,36 +122,6 @@ class _Paths:
     video: Path
 
 
-def _size(text: str) -> tuple[int, int]:
-    """(width, height) pixels from "WxH"."""
-    w, _, h = str(text).partition("x")
-    if not (w.isdigit() and h.isdigit() and int(w) >= 16 and int(h) >= 16):
-        raise ValueError(f"--size must look like 640x480 (at least 16x16), got {text!r}")
-    return int(w), int(h)
-
-
-def size_flag(text: str) -> str:
-    """An argparse type for ``--size``: "WxH", at least 16x16 pixels (the text, as ``run`` takes it)."""
-    try:
-        _size(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must look like 640x480 (at least 16x16), got {text!r}") from None
-    return text
-
-
-def _check_values(o: dict) -> None:
-    """The numbers ``TrackOptions.validate`` does not see (direct calls too).
-
-    Raises:
-        InputError: naming the option.
-    """
-    check_below_one("--inertia-error", o["inertia_error"])
-    check_value("--seed", o["seed"], flags.seed)
-    if o["render"]:
-        check_value("--fps", o["fps"], flags.positive_float)
-        check_value("--clip-seconds", o["clip_seconds"], flags.positive_float)
-
-
 def _paths(case: Case, out, json, video, render: bool) -> _Paths:
     """The run's output paths, checked before any work.
 
@@ -104,9 +129,9 @@ def _paths(case: Case, out, json, video, render: bool) -> _Paths:
         InputError: a folder where a file is expected (or the reverse), a parent that cannot be created, or a folder
             holding other files (the run replaces it whole).
     """
-    out_dir = check_dir("--out", _path(out) or Path("out") / case.name)
-    paths = _Paths(out_dir, check_file("--json", _path(json) or out_dir / "metrics.json"),
-                   (check_file("--video", _path(video)) if video is not None else out_dir / "track.mp4"))
+    out_dir = check_dir("--out", out or Path("out") / case.name)
+    paths = _Paths(out_dir, check_file("--json", json or out_dir / "metrics.json"),
+                   (check_file("--video", video) if video is not None else out_dir / "track.mp4"))
     mine = [p.name for p in (paths.metrics, paths.video) if inside(p, out_dir) is not None]
     check_replaceable("--out", out_dir, (*_FILES, *mine))
     return paths
@@ -134,10 +159,9 @@ def _job(o: dict, case: Case) -> _Job:
     Raises:
         CaseError, PlanError, TrackingError, ValueError: options that cannot run.
     """
-    plan_path = plan_path_for(case.name, o["plan"], o["case_file"])
     model = load_model()
-    plan = load_plan(plan_path, case=case, model=model)
-    size = _size(o["size"])
+    plan, plan_path = resolve_plan(case, model, o["plan"], case_file=o["case_file"])
+    size = frame_size(o["size"])
     options = tracking.TrackOptions(
         control_dt=o["control_dt"], lock_control_dt=o["lock_control_dt"], coast=o["coast"], coast_dt=o["coast_dt"],
         mode=o["mode"], hold=o["hold"], stop_time=o["until"],
@@ -262,69 +286,17 @@ def _summary(m: dict) -> None:
     print(f"wall {m['wall_total_s']:.1f} s (simulation {m['wall_s']:.1f} s)")
 
 
-def _path(p: str | Path | None) -> Path | None:
-    return None if p is None else Path(p)
+# what the closed loop (jobs.replan.track) takes of the options: it runs the computed-torque tracker without figures
+_CLOSED_LOOP_KEYS = ("case", "case_file", "plan", "out", "json", "coast", "coast_dt", "inertia_error", "seed", "control_dt",
+                     "lock_control_dt", "hold", "until", "replan_at", "id_window", "sensor_noise", "quiet")
 
 
-def run(
-    *,
-    case: str | int = "1",
-    case_file: str | Path | None = None,
-    plan: str | Path | None = None,
-    out: str | Path | None = None,
-    json: str | Path | None = None,
-    render: bool = False,
-    video: str | Path | None = None,
-    coast: float = _D.coast,
-    coast_dt: float | None = _D.coast_dt,
-    inertia_error: float = 0.0,
-    seed: int = 0,
-    mode: str = _D.mode,
-    control_dt: float = _D.control_dt,
-    lock_control_dt: float = _D.lock_control_dt,
-    hold: str = _D.hold,
-    until: float | None = None,
-    camera: str = "overview",
-    shadows: bool = False,
-    size: str = "640x480",
-    fps: float = 30.0,
-    clip_seconds: float = 12.0,
-    quiet: bool = False,
-    replan: bool = False,
-    replan_at: Iterable[float] = (20.0,),
-    id_window: float | None = None,
-    sensor_noise: str | None = None,
-) -> int:
+def run(**options) -> int:
     """Track a case's plan in MuJoCo (``scripts/track.py``; the options are its command line's).
 
     Args:
-        case: packaged case name or number.
-        case_file: a case TOML file instead (needs ``plan``).
-        plan: plan file (default: the plan shipped for the case).
-        out: output folder (default out/<case>).
-        json: metrics file (default <out>/metrics.json).
-        render: also render a captioned time-lapse MP4 and a still (MUJOCO_GL=egl).
-        video: MP4 path (default <out>/track.mp4; implies ``render``).
-        coast: seconds simulated after tf, joints locked.
-        coast_dt: the plant timestep of the coast, s (``TrackOptions.coast_dt``; None or 0.0005: the plant's own).
-        inertia_error: perturb the PLANT's masses and inertias by up to this relative error.
-        seed: seed of the inertia perturbation.
-        mode: ``"computed_torque"`` or ``"pd"``.
-        control_dt: control period of the maneuver, s.
-        lock_control_dt: control period of the lock after tf, s.
-        hold: ``"predictive"`` or ``"zoh"``.
-        until: stop the simulation at this time, s (a preview).
-        camera: camera for the video: overview, side or top.
-        shadows: render shadows.
-        size: video frame size "WxH", pixels.
-        fps: video frames per second.
-        clip_seconds: about how long the time-lapse lasts, s.
-        quiet: no progress lines.
-        replan: closed loop (issue 19): identify the plant's inertia from the motion, re-plan, switch
-            (``jobs.replan.track``: computed torque, no figures or video; default folder out/<case>_replan).
-        replan_at: with ``replan``, the re-plan times, s.
-        id_window: with ``replan``, seconds of samples each identification fits (None: all since capture).
-        sensor_noise: with ``replan``, the sensors: "none" (default), "typical" or a factor on it.
+        **options: ``TrackJob``'s fields (the command line's ``dest`` names; docs/options.md), each checked by its
+            flag's rule; unknown names are a TypeError.
 
     Returns:
         0 on success; 2 on options that cannot run, checked before any work (bad values, unwritable
@@ -333,24 +305,20 @@ def run(
         output folder is written into a temporary sibling and renamed into place at the end, so an
         interrupted run leaves the older folder whole, or none.
     """
-    if replan:
+    try:
+        job_options = opt.from_kwargs(TrackJob, options)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    o = {f.name: getattr(job_options, f.name) for f in dataclasses.fields(TrackJob)}
+    if o["replan"]:
         from mjdetumble.studies.jobs.replan import track as replan_track
 
-        return replan_track(case=case, case_file=case_file, plan=plan, out=out, json=json, coast=coast, coast_dt=coast_dt,
-                            inertia_error=inertia_error, seed=seed, control_dt=control_dt, lock_control_dt=lock_control_dt,
-                            hold=hold, until=until, replan_at=replan_at, id_window=id_window, sensor_noise=sensor_noise,
-                            quiet=quiet)
-    render = render or video is not None
-    o = dict(
-        case=case, case_file=_path(case_file), plan=_path(plan), render=render, coast=coast, coast_dt=coast_dt,
-        inertia_error=inertia_error,
-        seed=seed, mode=mode, control_dt=control_dt, lock_control_dt=lock_control_dt, hold=hold, until=until, camera=camera,
-        shadows=shadows, size=size, fps=fps, clip_seconds=clip_seconds,
-    )
+        return replan_track(**{k: o[k] for k in _CLOSED_LOOP_KEYS})
+    o["render"] = render = o["render"] or o["video"] is not None
     try:
-        _check_values(o)
-        the_case = load_case(o["case_file"] if o["case_file"] else o["case"])
-        paths = _paths(the_case, out, json, video, render)
+        the_case = case_for(o["case"], o["case_file"])
+        paths = _paths(the_case, o["out"], o["json"], o["video"], render)
         job = _job(o, the_case)
     except (CaseError, PlanError, tracking.TrackingError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -358,9 +326,9 @@ def run(
 
     _announce(o, job)
     try:
-        metrics, written = _simulate_and_write(o, job, paths, quiet=quiet)
+        metrics, written = _simulate_and_write(o, job, paths, quiet=o["quiet"])
     except PlantWarning as exc:
-        hint = " (the PD servos' damping can exceed RK4's explicit stability limit)" if mode == "pd" else ""
+        hint = " (the PD servos' damping can exceed RK4's explicit stability limit)" if o["mode"] == "pd" else ""
         print(f"error: the simulation became unstable{hint}, nothing written: {exc}", file=sys.stderr)
         return 1
     _summary(metrics)

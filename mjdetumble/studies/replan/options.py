@@ -8,11 +8,11 @@ import math
 from mjdetumble.analytic.identification import RIDGE
 from mjdetumble.control.sensors import NOISE_FREE, SensorNoise
 from mjdetumble.planning.continuation import REPLAN_GOAL
+from mjdetumble.planning.problem import ROLLOUT_DT
 
-_REPLAN_AT = (20.0,)  # (Seconds) docs/replanning.md, "Choosing the window": 10 s leaves 1e-4 on some 3 % plants, 20 s 1e-5
+REPLAN_AT = (20.0,)  # (Seconds) docs/replanning.md, "Choosing the window": 10 s leaves 1e-4 on some 3 % plants, 20 s 1e-5
 _ID_SAMPLE_DT = 0.5  # (Seconds) identification samples: 2 Hz serve as well as 10 Hz (feasibility notes)
 _NOISY_AVERAGE = _ID_SAMPLE_DT  # (Seconds) with noisy sensors every reading is used: each sample averages its interval
-_ROLLOUT_DT = 0.5  # (Seconds) the re-plan's rollout step (the shipped plans' step)
 # (Seconds) the continuation's blend: the measured-minus-planned phase at a switch fades out over this long
 # (planning.continuation; docs/replanning.md, "The continuation's blend", measured)
 _BLEND = 2.0
@@ -46,13 +46,13 @@ class ReplanOptions:
             (``planning.continuation.continuation``; 0: the measured start sets the polynomial itself).
     """
 
-    replan_at: tuple[float, ...] = _REPLAN_AT
+    replan_at: tuple[float, ...] = REPLAN_AT
     id_window: float | None = None
     id_sample_dt: float = _ID_SAMPLE_DT
     id_average: float | None = None
     ridge: float | None = None
     goal: float = REPLAN_GOAL
-    rollout_dt: float = _ROLLOUT_DT
+    rollout_dt: float = ROLLOUT_DT
     planner_seed: int = 0
     sensor_noise: SensorNoise = NOISE_FREE
     noise_seed: int = 0

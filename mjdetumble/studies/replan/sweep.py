@@ -11,7 +11,7 @@ import numpy as np
 from mjdetumble import __version__
 from mjdetumble.model.cases import Case
 from mjdetumble.model.params import Model
-from mjdetumble.planning.problem import Plan
+from mjdetumble.planning.plan_file import Plan
 from mjdetumble.studies import tracking
 from mjdetumble.studies.replan.options import ReplanOptions
 from mjdetumble.studies.replan.trial import ReplanSpec, empty_record, plan_family, run_spec

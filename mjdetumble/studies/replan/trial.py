@@ -11,7 +11,8 @@ from mjdetumble.analytic import identification as ID
 from mjdetumble.analytic.spin import omega_principal, transverse_fraction
 from mjdetumble.model.cases import Case
 from mjdetumble.model.params import Model
-from mjdetumble.planning.problem import Plan, PlanProblem
+from mjdetumble.planning.plan_file import Plan
+from mjdetumble.planning.problem import PlanProblem
 from mjdetumble.planning.trajectory import JointTrajectories
 from mjdetumble.studies import tracking
 from mjdetumble.studies.replan.loop import ClosedLoopResult, closed_loop, measured_state

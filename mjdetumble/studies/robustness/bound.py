@@ -14,7 +14,8 @@ from mjdetumble.analytic.spin import principal_axes
 from mjdetumble.model.cases import Case
 from mjdetumble.model.params import BODY_NAMES, N_BODIES, Model
 from mjdetumble.planning.cost import uniaxial_residual
-from mjdetumble.planning.problem import Plan, PlanProblem
+from mjdetumble.planning.plan_file import Plan
+from mjdetumble.planning.problem import PlanProblem
 from mjdetumble.studies import tracking
 from mjdetumble.studies.robustness.draws import RobustnessError
 from mjdetumble.studies.robustness.runner import Runner

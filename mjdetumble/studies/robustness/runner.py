@@ -14,16 +14,14 @@ import numpy as np
 from mjdetumble import __version__
 from mjdetumble.studies.robustness.draws import RobustnessError
 from mjdetumble.util.digest import code_digest
+from mjdetumble.util.options import cores
 
 BACKENDS = ("serial", "processes", "dask")
 
 
 def default_workers() -> int:
-    """The cores this process may use."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
+    """The cores this process may use (``util.options.cores``)."""
+    return cores()
 
 
 def environment() -> dict:

@@ -12,7 +12,7 @@ import numpy as np
 from mjdetumble import __version__
 from mjdetumble.model.cases import Case
 from mjdetumble.model.params import Model
-from mjdetumble.planning.problem import Plan
+from mjdetumble.planning.plan_file import Plan
 from mjdetumble.studies import tracking
 from mjdetumble.studies.robustness.bound import N_PARAMS, Sensitivity, inertia_sensitivity
 from mjdetumble.studies.robustness.draws import RobustnessError, check_levels, trial_seed

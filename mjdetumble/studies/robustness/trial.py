@@ -10,7 +10,7 @@ import numpy as np
 from mjdetumble.analytic.spin import spin_axes
 from mjdetumble.model.cases import Case
 from mjdetumble.model.params import Model
-from mjdetumble.planning.problem import Plan
+from mjdetumble.planning.plan_file import Plan
 from mjdetumble.studies import tracking
 from mjdetumble.studies.robustness.bound import coast_envelope, predicted_residual
 from mjdetumble.studies.robustness.draws import drawn_errors, trial_seed

@@ -11,7 +11,8 @@ import numpy as np
 from mjdetumble.control.computed_torque import ComputedTorque
 from mjdetumble.model.cases import Case
 from mjdetumble.model.params import Model, perturb_inertia
-from mjdetumble.planning.problem import Plan, PlanError, PlanProblem, check_family
+from mjdetumble.planning.plan_file import Plan, PlanError, check_family
+from mjdetumble.planning.problem import PlanProblem
 from mjdetumble.planning.torque import torque_profile
 from mjdetumble.studies.tracking.loop import simulate
 from mjdetumble.studies.tracking.measures import metrics

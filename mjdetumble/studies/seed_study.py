@@ -9,6 +9,7 @@ import numpy as np
 
 from mjdetumble.model.cases import Case
 from mjdetumble.model.params import Model
+from mjdetumble.planning.problem import ROLLOUT_DT, PlanProblem, plan
 from mjdetumble.util.atomic import atomic_write_json
 
 SEED_STUDY_FORMAT = "mjdetumble-seed-study/1"
@@ -21,7 +22,7 @@ def seed_study(
     methods: dict[str, dict],
     seeds: list[int],
     out: str | Path | None = None,
-    dt: float = 0.5,
+    dt: float = ROLLOUT_DT,
     echo: Callable[[str], None] = print,
 ) -> dict:
     """Plan one case with several methods and seeds: how often and how fast each reaches the goal.
@@ -40,8 +41,6 @@ def seed_study(
         seed, cost, reached, wall_s, rollouts, iterations, status}], "summary": {method: {runs,
         reached, best_cost, median_cost, median_wall_s, median_rollouts}}}``.
     """
-    from mjdetumble.planning.problem import PlanProblem, plan  # problem.py re-exports this module
-
     goal = float(case.pso["goal"])
     doc = {
         "format": SEED_STUDY_FORMAT,
