@@ -20,7 +20,7 @@ from mjdetumble.model.cases import Case
 from mjdetumble.model.params import Model
 from mjdetumble.planning.plan_file import Plan, PlanError
 from mjdetumble.planning.problem import PlanProblem, resolve_plan
-from mjdetumble.planning.trajectory import is_locked
+from mjdetumble.planning.trajectory import LockedPlan
 
 
 def plan_for(case: Case, model: Model, plan: str | Path | Plan | None = None) -> Plan:
@@ -62,7 +62,8 @@ class PlanTracker:
         self.x = np.asarray(plan.x, float)
         self.tf = float(case.duration)
         self.selected = np.asarray(case.selected, dtype=int)
-        self.theta_f = self.family.final_angle(self.x)
+        self.path = LockedPlan(self.family, self.x, self.tf)  # the one reference-with-lock (planning.trajectory)
+        self.theta_f = self.path.theta_f
         self.controller = ComputedTorque(model, self.selected, kp=case.tracker["kp"], kd=case.tracker["kd"])
         self.hold = SampledHold(hold)
 
@@ -72,11 +73,7 @@ class PlanTracker:
 
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Reference angle (rad), rate (rad/s), acceleration (rad/s^2) of the 8 controlled joints at t, s."""
-        if is_locked(t, self.tf):
-            z = np.zeros(self.selected.size)
-            return self.theta_f.copy(), z, z.copy()
-        th, thd, thdd = self.family.evaluate(self.x, np.array([t]))
-        return th[0], thd[0], thdd[0]
+        return self.path.joints(t)
 
     def torque(self, theta: np.ndarray, nu: np.ndarray, t: float, period: float) -> np.ndarray:
         """Torques of the controlled joints to hold over the coming period.
@@ -114,11 +111,7 @@ class BatchPlanTracker:
 
     def reference(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Reference angles (n, 8) rad, rates rad/s, accelerations rad/s^2 at times t (n,) s (the lock from tf on)."""
-        tr = self.single
-        th, thd, thdd = tr.family.evaluate(tr.x, np.minimum(t, tr.tf))
-        locked = is_locked(t, tr.tf)
-        th[locked], thd[locked], thdd[locked] = tr.theta_f, 0.0, 0.0
-        return th, thd, thdd
+        return self.single.path.at(t)
 
     def torque(self, idx: np.ndarray, theta: np.ndarray, nu: np.ndarray, t: np.ndarray, period: float) -> np.ndarray:
         """Held torques (n, 8) N m of the systems idx (n,) at angles (n, 14), nu (n, 20) and times t (n,) s."""

@@ -37,6 +37,7 @@ range limits (see docs/planning.md).
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -296,3 +297,45 @@ def is_locked(t: float, tf: float) -> bool:
         tf: end of the maneuver, s.
     """
     return t >= tf - LOCK_EPS
+
+
+@dataclasses.dataclass(frozen=True)
+class LockedPlan:
+    """A plan's joint reference with the lock: the family's trajectory from ``t0``, from ``tf`` on its final angles at rest.
+
+    The one reference-with-lock (issue 26): the tracker (``studies.tracking.Reference``), the closed loop's
+    segments (``studies.replan.loop``, ``t0`` the switch time) and the env's reference policy (``envs.reference``).
+    The lock holds the trajectory's own value at tf (``theta_f``), so the reference is continuous there.
+
+    Attributes:
+        family: the trajectory family.  x: (24,) the decision vector.
+        tf: end of the maneuver, s.  t0: the time the family's local time 0 corresponds to, s.
+    """
+
+    family: JointTrajectories
+    x: np.ndarray
+    tf: float
+    t0: float = 0.0
+
+    @functools.cached_property
+    def theta_f(self) -> np.ndarray:
+        """(8,) the locked angles: the trajectory at tf, rad."""
+        return self.family.evaluate(self.x, np.array([self.tf - self.t0]))[0][0]
+
+    def joints(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Angle (rad), rate (rad/s) and acceleration (rad/s^2) of the 8 joints at t, s (the lock from tf on)."""
+        if is_locked(t, self.tf):
+            z = np.zeros_like(self.theta_f)
+            return self.theta_f.copy(), z, z.copy()
+        th, thd, thdd = self.family.evaluate(self.x, np.array([t - self.t0]))
+        return th[0], thd[0], thdd[0]
+
+    def at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The reference at many times t (n,) s at once: (n, 8) angles, rates and accelerations (the lock from tf on)."""
+        t = np.asarray(t, float)
+        locked = t >= self.tf - LOCK_EPS
+        ref = [np.empty((t.size, self.theta_f.size)) for _ in range(3)]
+        for r, v in zip(ref, self.family.evaluate(self.x, t[~locked] - self.t0), strict=True):
+            r[~locked] = v
+        ref[0][locked], ref[1][locked], ref[2][locked] = self.theta_f, 0.0, 0.0
+        return ref[0], ref[1], ref[2]

@@ -1,10 +1,9 @@
-"""The closed-loop jobs (issue 19): ``track.py --replan``, ``robustness.py --replan`` and ``replan.py`` (the figure).
+"""The closed-loop jobs (issue 19): ``track.py --replan`` and ``replan.py`` (the figure).
 
 ``track`` runs one closed-loop trial and writes ``metrics.json`` (``replan.replan_metrics``) and
-``history.npz`` (t, omega_world); ``sweep`` runs the robustness study's plants in closed loop and writes
-``robustness.json`` (the open-loop sweep's format: ``summary[level]["transverse_fraction"]`` with
-median, p95 and max) and ``open_vs_closed.png``; ``run`` (``scripts/replan.py``) draws the open- against
-closed-loop figure of finished sweeps.
+``history.npz`` (t, omega_world), the folder staged whole; ``run`` (``scripts/replan.py``) draws the open-
+against closed-loop figure of finished sweeps. The closed-loop sweep (``robustness.py --replan``) is the
+robustness job's, with ``replan`` set (``jobs.robustness``).
 """
 
 from __future__ import annotations
@@ -13,7 +12,6 @@ import argparse
 import dataclasses
 import json as jsonlib
 import sys
-import time
 from pathlib import Path
 from typing import Iterable
 
@@ -25,13 +23,13 @@ from mjdetumble.model.params import load_model
 from mjdetumble.planning.plan_file import PlanError
 from mjdetumble.planning.problem import resolve_plan
 from mjdetumble.studies import tracking
+from mjdetumble.studies.jobs.run_checks import check_replaceable, inside, staged
 from mjdetumble.studies.replan.figures import open_vs_closed
 from mjdetumble.studies.replan.options import ReplanOptions
-from mjdetumble.studies.replan.sweep import sweep as replan_sweep
 from mjdetumble.studies.replan.trial import plan_family, run_trial
-from mjdetumble.studies.robustness import RobustnessError, Runner, check_levels
 from mjdetumble.util import options as opt
 from mjdetumble.util.atomic import atomic_savez, atomic_write_json
+from mjdetumble.util.outputs import staged_folder
 
 
 def _case_and_plan(case, case_file, plan):
@@ -85,10 +83,12 @@ def track(*, case, case_file, plan, out, json, coast, coast_dt, inertia_error: f
         track_opts = tracking.TrackOptions(control_dt=control_dt, lock_control_dt=lock_control_dt, coast=coast,
                                            coast_dt=coast_dt, hold=hold, stop_time=until)
         track_opts.validate()
+        out_dir = Path(out) if out else Path("out") / f"{the_case.name}_replan"
+        mine = [Path(json).name] if json and inside(Path(json), out_dir) is not None else []
+        check_replaceable("--out", out_dir, ("metrics.json", "history.npz", *mine))
     except (CaseError, PlanError, tracking.TrackingError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    out_dir = Path(out) if out else Path("out") / f"{the_case.name}_replan"
     print(f"closed-loop tracking of {the_case.name} ({path}): plant inertia error {inertia_error:g} (seed {seed}); "
           f"re-plan at {', '.join(f'{t:g}' for t in options.replan_at)} s; sensors {sensor_noise or 'exact'}", flush=True)
     fam = plan_family(model, the_case, the_plan)
@@ -99,79 +99,16 @@ def track(*, case, case_file, plan, out, json, coast, coast_dt, inertia_error: f
         return 1
     hist = rec.pop("history")
     rec.update(case=the_case.name, plan=str(path), replan=options.to_json(), tf_s=the_case.duration)
-    out_dir.mkdir(parents=True, exist_ok=True)
     metrics = Path(json) if json else out_dir / "metrics.json"
-    atomic_write_json(metrics, rec)
-    atomic_savez(out_dir / "history.npz", t=np.asarray(hist["t"]), omega_world=np.asarray(hist["omega_world"]))
+    with staged_folder(out_dir) as stage:  # replaced whole: an interrupted run leaves the older folder, or none
+        atomic_savez(stage / "history.npz", t=np.asarray(hist["t"]), omega_world=np.asarray(hist["omega_world"]))
+        if inside(metrics, out_dir) is not None:
+            atomic_write_json(staged(metrics, out_dir, stage), rec)
+    if inside(metrics, out_dir) is None:
+        atomic_write_json(metrics, rec)
     _print_record(rec)
     print(f"wrote {metrics}, {out_dir / 'history.npz'}")
     return 0
-
-
-def sweep(*, case, case_file, plan, error, trials: int, seed: int, workers: int | None, scheduler: str | None, out, json,
-          coast: float, coast_dt: float | None, until: float | None, replan_at: Iterable[float], id_window: float | None,
-          sensor_noise: str | None, quiet: bool) -> int:
-    """The closed-loop sweep (``robustness.py --replan``): the open-loop sweep's plants and seeds, identified and re-planned.
-
-    The options are ``jobs.robustness.RobustnessJob``'s (checked there; their defaults and bounds are declared there).
-
-    Writes <out>/robustness.json (or ``json``) and <out>/open_vs_closed.png; out defaults to
-    out/robustness/<case>_replan (the open-loop sweep's folder is out/robustness/<case>).
-
-    Returns:
-        0 done, 2 options that cannot run (nothing written), 130 interrupted (nothing written).
-    """
-    try:
-        errors = check_levels(error)
-        the_case, model, the_plan, path = _case_and_plan(case, case_file, plan)
-        options = replan_options(replan_at=replan_at, id_window=id_window, sensor_noise=sensor_noise)
-        options.check(duration=the_case.duration)
-        track_opts = tracking.TrackOptions(coast=coast, coast_dt=coast_dt, stop_time=until)
-        track_opts.validate()
-        runner = Runner(workers=workers, scheduler=scheduler)
-    except (CaseError, PlanError, tracking.TrackingError, RobustnessError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    out_dir = Path(out) if out else Path("out") / "robustness" / f"{the_case.name}_replan"
-    print(f"closed-loop robustness of {the_case.name} ({path}): {trials} trials at inertia error "
-          f"{', '.join(f'{100 * e:g}%' for e in errors)}, seed {seed}; re-plan at "
-          f"{', '.join(f'{t:g}' for t in options.replan_at)} s; sensors {sensor_noise or 'exact'}", flush=True)
-    t0 = time.perf_counter()
-
-    def progress(info):
-        if quiet or "status" not in info:
-            return
-        tr = info["transverse_fraction"]
-        print(f"  {100 * info['error']:g}% #{info['trial']}: {'FAILED ' + info['message'] if tr is None else f'{tr:.2e}'} "
-              f"(re-plan {info['replan_wall_s'] or 0:.2f} s; {time.perf_counter() - t0:.0f} s so far)", flush=True)
-
-    try:
-        res = replan_sweep(the_case, the_plan, model=model, errors=errors, trials=trials, seed=seed, options=options,
-                           track=track_opts, runner=runner, progress=progress)
-    except KeyboardInterrupt:
-        print("interrupted: nothing written", file=sys.stderr)
-        return 130
-    res.update(plan=str(path), tf_s=the_case.duration, t_end_s=min(the_case.duration + coast, until or np.inf))
-    out_dir.mkdir(parents=True, exist_ok=True)
-    json_path = Path(json) if json else out_dir / "robustness.json"
-    atomic_write_json(json_path, res)
-    fig = open_vs_closed([(res, None)], out_dir / "open_vs_closed.png")
-    print_summary(res)
-    print(f"wrote {json_path}, {fig}")
-    return 0
-
-
-def print_summary(res: dict) -> None:
-    """The per-level table of a closed-loop result."""
-    print(f"\n{'level':>6s} {'ok':>7s} {'median':>9s} {'p95':>9s} {'max':>9s}   {'open loop p95 (1st order)':>25s} "
-          f"{'id error p95':>12s} {'re-plan max s':>13s}")
-    for e in res["errors"]:
-        s = res["summary"][f"{e:g}"]
-        tr, ol = s["transverse_fraction"], s["open_loop_predicted_transverse_fraction_tf"]
-        g = lambda v: f"{v:9.2e}" if v is not None else f"{'-':>9s}"  # noqa: E731
-        print(f"{100 * e:5g}% {s['ok']:3d}/{s['trials']:<3d} {g(tr['median'])} {g(tr['p95'])} {g(tr['max'])}   "
-              f"{g(ol['p95']):>25s} "
-              f"{g(s['id_locked_inertia_error_tf']['p95']):>12s} {g(s['replan_wall_s']['max']):>13s}")
 
 
 @dataclasses.dataclass(frozen=True)

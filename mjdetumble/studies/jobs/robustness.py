@@ -34,6 +34,7 @@ from mjdetumble.studies.jobs.run_checks import (
     refuse_given,
     staged,
 )
+from mjdetumble.studies.replan.trial import ClosedLoopTrials
 from mjdetumble.studies.robustness.report import check_result
 from mjdetumble.util import options as opt
 from mjdetumble.util.atomic import atomic_savez, atomic_write_json
@@ -43,6 +44,7 @@ TRIALS_MAX = 10_000  # [choice] two levels of 10,000 trials at about 15 s each: 
 _HISTORIES = "histories.npz"
 _RESULT = "robustness.json"
 _FILES = (_RESULT, _HISTORIES, "omega_s_*pct.png", "transverse_fraction.png")  # what a sweep writes into its folder
+_CLOSED_FILES = (_RESULT, "open_vs_closed.png")  # what a closed-loop sweep writes
 
 
 def default_out(case_name: str) -> Path:
@@ -108,7 +110,8 @@ def run(**options) -> int:
         **options: ``RobustnessJob``'s fields (the command line's ``dest`` names; docs/options.md), each checked by its
             flag's rule; unknown names are a TypeError. With ``replot`` only the figures and the summary of the result
             in ``out`` (or ``json``) are redrawn; with ``replan`` each plant is identified and re-planned
-            (``jobs.replan.sweep``; default folder out/robustness/<case>_replan, the same JSON summary; no bound).
+            (the one sweep, ``robustness.sweep(replan=...)``; default folder out/robustness/<case>_replan, the same
+            JSON format with "replan", and open_vs_closed.png; no bound).
 
     Returns:
         The exit code: 0 done, 2 bad input or a runner that cannot start (nothing written; the inputs and the
@@ -121,22 +124,18 @@ def run(**options) -> int:
         return 2
     if o.replot:
         return _replot(o.case, o.case_file, o.out, o.json)
-    if o.replan:
-        from mjdetumble.studies.jobs.replan import sweep as replan_sweep
-
-        keys = ("case", "case_file", "plan", "error", "trials", "seed", "workers", "scheduler", "out", "json", "coast",
-                "coast_dt", "until", "replan_at", "id_window", "sensor_noise", "quiet")
-        return replan_sweep(**{k: getattr(o, k) for k in keys})
     coast, until, trials, seed = o.coast, o.until, o.trials, o.seed
     try:
-        job = _prepare(o.case, o.case_file, o.plan, o.error, trials, seed, o.workers, o.scheduler, coast, o.coast_dt, until)
-        out_dir, json_path = _outputs(job.case, o.out, o.json)
+        job = _prepare(o)
+        out_dir, json_path = _outputs(job.case, o.out, o.json, closed=job.replan is not None)
     except (CaseError, PlanError, tracking.TrackingError, R.RobustnessError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     t_end = min(job.case.duration + coast, until or np.inf)
+    loop = ("" if job.replan is None else f"closed loop, re-plan at {', '.join(f'{t:g}' for t in job.replan.replan_at)} s, "
+            f"sensors {o.sensor_noise or 'exact'}; ")
     print(f"robustness of {job.case.name} ({job.plan_path}): {trials} trials at inertia error "
-          f"{', '.join(f'{100 * e:g}%' for e in job.errors)}, seed {seed}; {job.case.duration:g} s maneuver + "
+          f"{', '.join(f'{100 * e:g}%' for e in job.errors)}, seed {seed}; {loop}{job.case.duration:g} s maneuver + "
           f"{coast:g} s coast" + (f", stopped at {until:g} s" if until else ""), flush=True)
     t0 = time.perf_counter()
     bars = _ProgressBars(o.quiet)
@@ -144,7 +143,8 @@ def run(**options) -> int:
         with job.runner:
             print(f"  running on {job.runner.description}", flush=True)
             sw = R.sweep(job.case, job.plan, model=job.model, errors=job.errors, trials=trials, seed=seed,
-                         options=job.options, runner=job.runner, bound=not o.no_bound, progress=bars)
+                         options=job.options, runner=job.runner, bound=not o.no_bound, progress=bars,
+                         closed_loop=None if job.replan is None else ClosedLoopTrials(job.replan))
     except R.RobustnessError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -157,16 +157,17 @@ def run(**options) -> int:
     return 0
 
 
-def _outputs(case: Case, out, json) -> tuple[Path, Path]:
-    """The output folder and the result file, checked before any work.
+def _outputs(case: Case, out, json, *, closed: bool = False) -> tuple[Path, Path]:
+    """The output folder and the result file, checked before any work (``closed``: a closed-loop sweep's).
 
     Raises:
         InputError: a folder where a file is expected (or the reverse), a parent that cannot be created, or a folder
             holding other files (the sweep replaces it whole).
     """
-    out_dir = check_dir("--out", out if out else default_out(case.name))
+    out_dir = check_dir("--out", out if out else default_out(case.name + ("_replan" if closed else "")))
     json_path = check_file("--json", json if json else out_dir / _RESULT)
-    check_replaceable("--out", out_dir, (*_FILES, *([json_path.name] if inside(json_path, out_dir) else [])))
+    files = _CLOSED_FILES if closed else _FILES
+    check_replaceable("--out", out_dir, (*files, *([json_path.name] if inside(json_path, out_dir) else [])))
     return out_dir, json_path
 
 
@@ -182,24 +183,32 @@ class _Job:
     options: tracking.TrackOptions
     setup: tracking.Setup
     runner: R.Runner
+    replan: object = None  # the closed loop's ReplanOptions, or None
 
 
-def _prepare(case, case_file, plan, error, trials, seed, workers, scheduler, coast, coast_dt, until) -> _Job:
+def _prepare(o: RobustnessJob) -> _Job:
     """Check every input and build the sweep's pieces (nothing runs, nothing is written).
 
     Raises:
         CaseError, PlanError, tracking.TrackingError, R.RobustnessError, InputError: naming the bad input (a plan
             whose recorded cost is not its own too).
     """
-    errors = R.check_levels(error)
-    the_case = case_for(case, case_file)
+    errors = R.check_levels(o.error)
+    the_case = case_for(o.case, o.case_file)
     model = load_model()
-    the_plan, plan_path = resolve_plan(the_case, model, plan, case_file=case_file)
-    options = tracking.TrackOptions(coast=coast, coast_dt=coast_dt, stop_time=until)
+    # the closed loop runs a plan in the family it was made in (replan.trial.plan_family): the case's is not imposed
+    the_plan, plan_path = resolve_plan(the_case, model, o.plan, case_file=o.case_file, family=None if o.replan else "case")
+    options = tracking.TrackOptions(coast=o.coast, coast_dt=o.coast_dt, stop_time=o.until)
     # checks the options on the plant; the nominal reference
     setup = tracking.prepare(the_case, the_plan, model=model, options=options)
-    runner = R.Runner(workers=workers, scheduler=scheduler)
-    return _Job(the_case, plan_path, model, the_plan, errors, options, setup, runner)
+    replan = None
+    if o.replan:
+        from mjdetumble.studies.jobs.replan import replan_options
+
+        replan = replan_options(replan_at=o.replan_at, id_window=o.id_window, sensor_noise=o.sensor_noise)
+        replan.check(duration=the_case.duration)
+    runner = R.Runner(workers=o.workers, scheduler=o.scheduler)
+    return _Job(the_case, plan_path, model, the_plan, errors, options, setup, runner, replan)
 
 
 class _ProgressBars:
@@ -236,7 +245,10 @@ class _ProgressBars:
 
 
 def _write(job: _Job, sw: R.Sweep, out_dir: Path, json_path: Path, *, t_end: float, t0: float) -> None:
-    """Write the result, the histories and the figures (the folder staged whole); print the table and what was written."""
+    """Write the result, the histories and the figures (the folder staged whole); print the table and what was written.
+
+    A closed-loop sweep writes the result and ``open_vs_closed.png`` (its trials keep no histories).
+    """
     res = sw.to_json()
     res["plan"] = str(job.plan_path)
     res["tf_s"], res["t_end_s"] = job.case.duration, t_end
@@ -244,16 +256,34 @@ def _write(job: _Job, sw: R.Sweep, out_dir: Path, json_path: Path, *, t_end: flo
     res["load_average"] = list(os.getloadavg())
     arrays = {"planned_t": job.setup.reference.t, "planned_omega_s": job.setup.reference.omega_s, **sw.arrays()}
     with staged_folder(out_dir) as stage:
-        figs = [out_dir / f.relative_to(stage) for f in R.result_figures(res, arrays, stage)]
-        atomic_savez(stage / _HISTORIES, **arrays)
+        if job.replan is None:
+            figs = [out_dir / f.relative_to(stage) for f in R.result_figures(res, arrays, stage)]
+            atomic_savez(stage / _HISTORIES, **arrays)
+        else:
+            from mjdetumble.studies.replan.figures import open_vs_closed
+
+            figs = [out_dir / open_vs_closed([(res, None)], stage / "open_vs_closed.png").relative_to(stage)]
         if inside(json_path, out_dir) is not None:
             atomic_write_json(staged(json_path, out_dir, stage), res)
     if inside(json_path, out_dir) is None:
         atomic_write_json(json_path, res)
-    R.print_summary(res)
+    (R.print_summary if job.replan is None else _print_closed_summary)(res)
     print(f"wall {res['wall_total_s']:.1f} s on {sw.meta['runner']} (trials {sw.meta['wall_trials_s']:.1f} s); "
           f"load average {', '.join(f'{x:.2f}' for x in res['load_average'])}")
-    print("wrote " + ", ".join(str(p) for p in [json_path, out_dir / _HISTORIES, *figs]))
+    print("wrote " + ", ".join(str(p) for p in [json_path, *([out_dir / _HISTORIES] if job.replan is None else []), *figs]))
+
+
+def _print_closed_summary(res: dict) -> None:
+    """The per-level table of a closed-loop result."""
+    print(f"\n{'level':>6s} {'ok':>7s} {'median':>9s} {'p95':>9s} {'max':>9s}   {'open loop p95 (1st order)':>25s} "
+          f"{'id error p95':>12s} {'re-plan max s':>13s}")
+    for e in res["errors"]:
+        s = res["summary"][f"{e:g}"]
+        tr, ol = s["transverse_fraction"], s["open_loop_predicted_transverse_fraction_tf"]
+        g = lambda v: f"{v:9.2e}" if v is not None else f"{'-':>9s}"  # noqa: E731
+        print(f"{100 * e:5g}% {s['ok']:3d}/{s['trials']:<3d} {g(tr['median'])} {g(tr['p95'])} {g(tr['max'])}   "
+              f"{g(ol['p95']):>25s} "
+              f"{g(s['id_locked_inertia_error_tf']['p95']):>12s} {g(s['replan_wall_s']['max']):>13s}")
 
 
 def _replot(case, case_file, out, json) -> int:

@@ -24,38 +24,17 @@ from mjdetumble.analytic import identification as ID
 from mjdetumble.analytic import kinematics as K
 from mjdetumble.analytic.initial import InitialState, state_from
 from mjdetumble.analytic.state import NU_BASE, joint_index
-from mjdetumble.control.computed_torque import ComputedTorque, SampledHold
+from mjdetumble.control.computed_torque import ComputedTorque
 from mjdetumble.control.sensors import Sensors
 from mjdetumble.model.cases import Case
 from mjdetumble.model.params import N_JOINTS, Model
 from mjdetumble.planning.continuation import continuation, replan, warm_start
-from mjdetumble.planning.trajectory import JointTrajectories, is_locked
+from mjdetumble.planning.trajectory import JointTrajectories, LockedPlan
 from mjdetumble.studies.replan.options import ReplanError, ReplanOptions, ridge_for
-from mjdetumble.studies.tracking.options import coast_steps, start_steps
+from mjdetumble.studies.tracking.loop import Drive, simulate
 from mjdetumble.util.timing import whole_steps
 
-
-@dataclasses.dataclass(frozen=True)
-class Segment:
-    """The reference being tracked: a plan in its family, started at ``t0`` (s), locked at ``tf`` (s)."""
-
-    family: JointTrajectories
-    x: np.ndarray
-    t0: float
-    tf: float
-
-    @property
-    def theta_f(self) -> np.ndarray:
-        """(8,) the final angles, rad."""
-        return self.family.final_angle(self.x)
-
-    def joints(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Reference angle (rad), rate (rad/s) and acceleration (rad/s^2) of the 8 joints at t, s (the lock after tf)."""
-        if is_locked(t, self.tf):
-            z = np.zeros(self.family.n_joints)
-            return self.theta_f, z, z.copy()
-        th, thd, thdd = self.family.evaluate(self.x, np.array([t - self.t0]))
-        return th[0], thd[0], thdd[0]
+Segment = LockedPlan  # the reference being tracked: a plan in its family from t0 (s), locked at tf (s)
 
 
 class _IdReadings:
@@ -142,41 +121,43 @@ def measured_state(model: Model, case: Case, theta: np.ndarray, nu: np.ndarray, 
     return state_from(model, theta_c, nu_c, base_pos=base_pos, base_quat=base_quat)
 
 
-class _Loop:
-    """The state of one closed-loop run (see ``closed_loop``)."""
+class ClosedLoopDrive(Drive):
+    """The closed loop as a drive of the one plant loop (``tracking.simulate``).
 
-    def __init__(self, plant, case: Case, plan_x: np.ndarray, family: JointTrajectories, *, model: Model,
-                 options: ReplanOptions, track, progress):
-        self.plant, self.case, self.model, self.opt, self.track, self.progress = plant, case, model, options, track, progress
+    At each control update it reads the sensors and keeps identification readings; at a re-plan time it
+    identifies, re-plans and switches the tracker.
+
+    Args:
+        plant, controller, track, state: as ``tracking.loop.Drive`` (``controller``: the nominal law; ``track``: the
+            ``TrackOptions``, computed-torque mode).
+        case: the case.  model: the nominal model (the first law's and the identification's prior).
+        path: the nominal plan's ``LockedPlan``.  options: identification and re-planning.
+        progress: optional callback(info) after each re-plan ({"replan": k, ...}).
+    """
+
+    def __init__(self, plant, controller: ComputedTorque, track, state: InitialState, *, case: Case, model: Model,
+                 path: LockedPlan, options: ReplanOptions, progress=None):
+        super().__init__(plant, controller, track, state)
+        self.case, self.model, self.opt, self.progress = case, model, options, progress
         ts = plant.timestep
         self.ts = ts
-        self.k_ctrl = whole_steps(track.control_dt, ts, "control period", error=ReplanError)
-        self.k_lock = whole_steps(track.lock_control_dt, ts, "lock control period", error=ReplanError)
-        self.n_start, self.k_start = start_steps(track, timestep=ts)  # the capture's transient at the start period
-        self.k_id = whole_steps(options.id_sample_dt, ts, "identification sample interval", error=ReplanError)
-        self.k_rec = whole_steps(track.sample_dt, ts, "sample interval", error=ReplanError)
+        k_ctrl = whole_steps(track.control_dt, ts, "control period", error=ReplanError)
+        k_id = whole_steps(options.id_sample_dt, ts, "identification sample interval", error=ReplanError)
         self.n_tf = whole_steps(case.duration, ts, "maneuver duration", error=ReplanError)
-        self.n_end = whole_steps(track.end_time(case.duration), ts, "end time", error=ReplanError)
-        # the locked coast at its own timestep (TrackOptions.coast_dt), as in the open-loop tracker
-        after = self.n_end - self.n_tf
-        self.k_coast = coast_steps(track, timestep=ts, offsets=(self.k_lock, self.k_rec, after) if after > 0 else ())
         self.replan_steps = [whole_steps(t, ts, "re-plan time", error=ReplanError) for t in options.replan_at]
-        for n, name in [(self.k_id, "identification sample interval"), (self.n_tf, "maneuver duration")] + [
+        for n, name in [(k_id, "identification sample interval"), (self.n_tf, "maneuver duration")] + [
             (n, f"re-plan time {n * ts:g} s") for n in self.replan_steps
         ]:
-            if n % self.k_ctrl:
+            if n % k_ctrl:
                 raise ReplanError(f"the {name} must be a whole number of control periods ({track.control_dt:g} s)")
         self.sel = np.asarray(case.selected)
         self.isel = joint_index(self.sel)
-        gains = dict(kp=case.tracker["kp"], kd=case.tracker["kd"])
-        self.gains = gains
-        self.ctrl = ComputedTorque(model, self.sel, **gains)
-        self.seg = Segment(family, np.asarray(plan_x, float), 0.0, float(case.duration))
-        self.segments = [self.seg]
-        self.hold = SampledHold(track.hold)
+        self.gains = dict(kp=case.tracker["kp"], kd=case.tracker["kd"])
+        self.ctrl = controller
+        self.seg = path
+        self.segments = [path]
         self.sensors = Sensors(options.sensor_noise, seed=options.noise_seed)
-        avg = options.average
-        self.ids = _IdReadings(options.id_sample_dt, avg)
+        self.ids = _IdReadings(options.id_sample_dt, options.average)
         self.ridge = options.ridge or ridge_for(options.sensor_noise)
         self.switches: list[dict] = []
         self.fits: list[ID.Identification] = []
@@ -184,14 +165,12 @@ class _Loop:
         self.true_states: list[tuple] = []  # the plant's true (theta, nu, base_pos, base_quat) at each switch
         self.max_tau = self.max_err = 0.0
         self.max_hold = None
-        self.rec_t: list[float] = []
-        self.rec_w: list[np.ndarray] = []
 
-    def read(self):
-        p = self.plant
-        return self.sensors.read(p.joint_angles(), p.nu(), p.base_quat())
+    def reference_at(self, sched, e: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The reference of the segment running at event e (the latest re-plan's)."""
+        return self.seg.joints(sched.t[e])
 
-    def switch(self, step: int, theta_m, nu_m, quat_m, u_old: np.ndarray) -> None:
+    def switch(self, plant, step: int, theta_m, nu_m, quat_m, u_old: np.ndarray) -> None:
         """Identify, re-plan from the measured state and switch the tracker (at plant step ``step``)."""
         t = step * self.ts
         o, case = self.opt, self.case
@@ -202,7 +181,7 @@ class _Loop:
         id_wall = time.perf_counter() - w0
         idm = fit.model
         w1 = time.perf_counter()
-        state = measured_state(idm, case, theta_m, nu_m, base_pos=self.plant.base_pos(), base_quat=quat_m)
+        state = measured_state(idm, case, theta_m, nu_m, base_pos=plant.base_pos(), base_quat=quat_m)
         state_wall = time.perf_counter() - w1
         th_d, thd_d, thdd_d = self.seg.joints(t)
         start_error = float(np.abs(th_d - theta_m[self.sel]).max())
@@ -216,14 +195,13 @@ class _Loop:
         except ValueError as exc:  # e.g. a joint measured on (or, with noise, past) its range's edge: keep the running plan
             self.skipped.append({"t_s": t, "message": f"{type(exc).__name__}: {exc}", "wall_s": time.perf_counter() - w0})
             return
-        self.seg = Segment(fam, rp.x, t, float(case.duration))
+        self.seg = LockedPlan(fam, rp.x, float(case.duration), t)
         self.segments.append(self.seg)
         self.ctrl = ComputedTorque(idm if o.switch_model else self.model, self.sel, **self.gains)
         th_d, thd_d, thdd_d = self.seg.joints(t)
         u_new = self.ctrl(theta_m, nu_m, th_d, thd_d, thdd_d)
         self.fits.append(fit)
-        p = self.plant
-        self.true_states.append((p.joint_angles(), p.nu(), p.base_pos(), p.base_quat()))
+        self.true_states.append((plant.joint_angles(), plant.nu(), plant.base_pos(), plant.base_quat()))
         self.switches.append({
             "t_s": t, "samples": samples.count, "readings": len(samples), "rank": fit.identifiability.rank,
             "condition": fit.identifiability.condition,
@@ -238,26 +216,28 @@ class _Loop:
         if self.progress:
             self.progress({"replan": len(self.switches), **self.switches[-1]})
 
-    def control(self, step: int, period: float) -> None:
-        """One control update at plant step ``step`` (identification samples and re-plans included)."""
-        t = step * self.ts
-        theta_m, nu_m, quat_m = self.read()
+    def update(self, plant, sched, e: int) -> None:
+        """One control update at event e (identification readings and re-plans included)."""
+        step, t = int(sched.steps[e]), float(sched.t[e])
+        period = sched.hold_steps[e] * sched.timestep
+        theta_m, nu_m, quat_m = self.sensors.read(plant.joint_angles(), plant.nu(), plant.base_quat())
         maneuver = step < self.n_tf
         if maneuver:
-            self.ids.reading(t, theta_m, nu_m, self.plant.base_pos(), quat_m)
+            self.ids.reading(t, theta_m, nu_m, plant.base_pos(), quat_m)
         th_d, thd_d, thdd_d = self.seg.joints(t)
         u = self.ctrl(theta_m, nu_m, th_d, thd_d, thdd_d)
         if maneuver and step in self.replan_steps:
-            self.switch(step, theta_m, nu_m, quat_m, u)
+            self.switch(plant, step, theta_m, nu_m, quat_m, u)
             th_d, thd_d, thdd_d = self.seg.joints(t)
             u = self.ctrl(theta_m, nu_m, th_d, thd_d, thdd_d)
         tau = np.zeros(N_JOINTS)
         tau[self.sel] = self.hold(u, t, period)
-        self.plant.set_joint_torques(tau)
+        plant.set_joint_torques(tau)
+        self.tau = tau
         peak = float(np.abs(tau).max())
         if maneuver:
             self.max_tau = max(self.max_tau, peak)
-            self.max_err = max(self.max_err, float(np.abs(th_d - self.plant.joint_angles()[self.sel]).max()))
+            self.max_err = max(self.max_err, float(np.abs(th_d - plant.joint_angles()[self.sel]).max()))
         else:
             self.max_hold = max(self.max_hold or 0.0, peak)
 
@@ -268,6 +248,8 @@ def closed_loop(
 ) -> ClosedLoopResult:
     """Run the plant in closed loop: track, identify, re-plan and switch at ``options.replan_at``, lock at tf, coast.
 
+    The one plant loop (``tracking.simulate``) with ``ClosedLoopDrive``.
+
     Args:
         plant: a ``sim.plant.Plant`` (its masses are the true ones; the controller never reads them).
         case: the case.
@@ -276,9 +258,9 @@ def closed_loop(
         state: the start state (the case's, on the nominal model).
         family: the nominal plan's family.
         options: identification and re-planning.
-        track: ``studies.tracking.TrackOptions`` (control periods, hold, coast, stop time, sample_dt).
+        track: ``studies.tracking.TrackOptions`` (control periods, hold, coast, stop time, sample_dt; computed torque).
         progress: optional callback(info): after each re-plan ({"replan": k, ...}) and about every 10
-            simulated seconds ({"t", "t_end", "wall_s"}).
+            simulated seconds ({"t", "t_end", "wall_s", ...}).
 
     Returns:
         ClosedLoopResult.
@@ -288,44 +270,28 @@ def closed_loop(
         plant.PlantWarning: MuJoCo raised a warning during the run.
     """
     options.check(duration=case.duration)
-    lp = _Loop(plant, case, plan_x, family, model=model, options=options, track=track, progress=progress)
-    w0 = time.perf_counter()
-    plant.set_state(state)
-    P0, L0 = plant.momentum()
-    step, tf_vals, next_report = 0, None, 0.0
-    try:
-        while step < lp.n_end:
-            maneuver = step < lp.n_tf
-            k = (lp.k_start if step < lp.n_start else lp.k_ctrl) if maneuver else lp.k_lock
-            lp.control(step, k * lp.ts)
-            if step % lp.k_rec == 0:
-                lp.rec_t.append(step * lp.ts)
-                lp.rec_w.append(plant.base_omega_world())
-            k = min(k, lp.n_end - step, (lp.n_tf - step) if maneuver else k)
-            if not maneuver and lp.k_coast > 1:
-                plant.set_timestep(lp.ts * lp.k_coast)
-                plant.advance(k // lp.k_coast)
-            else:
-                plant.advance(k)
-            step += k
-            if step == lp.n_tf:
-                plant.forward()
-                tf_vals = (plant.locked_inertia(), plant.base_omega_world(), plant.base_rotation()[:, 0].copy(),
-                           plant.joint_angles(), plant.base_rotation())
-            if progress and step * lp.ts >= next_report:
-                next_report += 10.0
-                progress({"t": step * lp.ts, "t_end": lp.n_end * lp.ts, "wall_s": time.perf_counter() - w0})
-    finally:
-        plant.set_timestep(lp.ts)
-    plant.forward()
-    P1, L1 = plant.momentum()
-    drift = max(np.linalg.norm(L1 - L0) / np.linalg.norm(L0), np.linalg.norm(P1 - P0) / max(np.linalg.norm(P0), 1e-300))
-    tf_i, tf_w, tf_x, tf_th, tf_R = tf_vals if tf_vals is not None else (None,) * 5
+    if track.mode != "computed_torque":
+        raise ReplanError("the closed loop runs the computed-torque tracker (mode 'computed_torque')")
+    path = LockedPlan(family, np.asarray(plan_x, float), float(case.duration))
+    sel = np.asarray(case.selected)
+    controller = ComputedTorque(model, sel, kp=case.tracker["kp"], kd=case.tracker["kd"])
+    drives = []
+
+    def make(plant_, controller_, track_, state_):
+        drives.append(ClosedLoopDrive(plant_, controller_, track_, state_, case=case, model=model, path=path,
+                                      options=options, progress=progress))
+        return drives[-1]
+
+    res = simulate(plant, path, state, controller=controller, options=track, progress=progress, drive=make)
+    d = drives[0]
+    P, L = res.momentum[:, :3], res.momentum[:, 3:]
+    drift = max(np.linalg.norm(L[-1] - L[0]) / np.linalg.norm(L[0]),
+                np.linalg.norm(P[-1] - P[0]) / max(np.linalg.norm(P[0]), 1e-300))
+    tf_R = res.tf_base_R
     return ClosedLoopResult(
-        switches=lp.switches, skipped=lp.skipped, fits=lp.fits, true_states=lp.true_states, segments=lp.segments, tf_inertia=tf_i,
-        tf_omega_world=tf_w, tf_base_x=tf_x,
-        tf_theta=tf_th, tf_base_R=tf_R, end_inertia=plant.locked_inertia(), end_omega_world=plant.base_omega_world(),
-        end_base_x=plant.base_rotation()[:, 0].copy(), max_joint_torque_nm=lp.max_tau, joint_tracking_error_rad=lp.max_err,
-        max_hold_torque_nm=lp.max_hold, momentum_drift=float(drift), sample_t=np.array(lp.rec_t),
-        sample_omega_world=np.array(lp.rec_w).reshape(-1, 3), wall_s=time.perf_counter() - w0,
+        switches=d.switches, skipped=d.skipped, fits=d.fits, true_states=d.true_states, segments=d.segments,
+        tf_inertia=res.tf_inertia, tf_omega_world=res.tf_omega_world, tf_base_x=res.tf_base_x, tf_theta=res.tf_theta,
+        tf_base_R=tf_R, end_inertia=res.end_inertia, end_omega_world=res.end_omega_world, end_base_x=res.end_base_x,
+        max_joint_torque_nm=d.max_tau, joint_tracking_error_rad=d.max_err, max_hold_torque_nm=d.max_hold,
+        momentum_drift=float(drift), sample_t=res.t, sample_omega_world=res.omega_world, wall_s=res.wall_s,
     )

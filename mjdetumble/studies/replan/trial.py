@@ -180,6 +180,25 @@ def run_spec(spec: ReplanSpec) -> dict:
                      options=spec.options, track=spec.track, family=spec.family)
 
 
+@dataclasses.dataclass(frozen=True)
+class ClosedLoopTrials:
+    """What the one sweep (``robustness.sweep(closed_loop=...)``) needs to run closed-loop trials."""
+
+    options: ReplanOptions
+    run = staticmethod(run_spec)
+    empty = staticmethod(empty_record)
+
+    def specs(self, case: Case, plan: Plan, *, model: Model, track: tracking.TrackOptions, errors, trials: int,
+              seed: int) -> list[ReplanSpec]:
+        """One spec per plant: plant k of level e, the open-loop sweep's (``trial_seed``)."""
+        family = plan_family(model, case, plan)
+        return [ReplanSpec(case, plan, model, self.options, track, e, k, seed, family) for e in errors for k in range(trials)]
+
+    def meta(self, case: Case, plan: Plan, *, model: Model) -> dict:
+        """The result file's closed-loop keys: the options and the plan's family."""
+        return {"replan": self.options.to_json(), "plan_family": plan_family(model, case, plan).spec()}
+
+
 def plan_family(model: Model, case: Case, plan: Plan) -> JointTrajectories:
     """The trajectory family a plan was made in: the one its file records, else (an older file) the paper's.
 

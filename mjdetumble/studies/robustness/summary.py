@@ -61,6 +61,26 @@ def summarize(records: list[dict], errors: Iterable[float], bounds: dict | None 
     return out
 
 
+_REPLAN_STATS = (
+    "open_loop_predicted_transverse_fraction_tf", "replan_wall_s", "max_torque_step_nm", "id_locked_inertia_error_tf",
+    "id_axis_angle_deg_tf", "nominal_locked_inertia_error_tf", "nominal_axis_angle_deg_tf", "max_joint_torque_nm",
+    "momentum_drift",
+)
+
+
+def replan_summary(records: list[dict], errors: Iterable[float]) -> dict:
+    """``summarize`` per level, plus the closed loop's own numbers (same statistics) and the re-plan counts."""
+    errors = list(errors)
+    out = summarize(records, errors)
+    for e in errors:
+        ok = [r for r in records if level_id(r["error"]) == level_id(e) and r["status"] == "ok"]
+        s = out[f"{e:g}"]
+        for k in _REPLAN_STATS:
+            s[k] = _stats([r.get(k) for r in ok])
+        s["replans"] = sorted({int(r["replans"]) for r in ok})
+    return out
+
+
 def comparable(records: list[dict]) -> str:
     """Records without their wall times as canonical JSON text (what must be identical between runners; nan == nan)."""
     rows = [{k: v for k, v in r.items() if k not in ("wall_s", "history")} for r in records]

@@ -17,7 +17,7 @@ from mjdetumble.studies import tracking
 from mjdetumble.studies.robustness.bound import N_PARAMS, Sensitivity, inertia_sensitivity
 from mjdetumble.studies.robustness.draws import RobustnessError, check_levels, trial_seed
 from mjdetumble.studies.robustness.runner import Runner, environment
-from mjdetumble.studies.robustness.summary import comparable, summarize
+from mjdetumble.studies.robustness.summary import comparable, replan_summary, summarize
 from mjdetumble.studies.robustness.trial import TrialSpec, empty_record, run_spec
 
 FORMAT = "mjdetumble-robustness/1"
@@ -54,9 +54,13 @@ def history_key(error: float, trial: int) -> str:
 def sweep(
     case: Case, plan: Plan, *, model: Model, errors: Iterable[float], trials: int, seed: int,
     options: tracking.TrackOptions | None = None, runner: Runner | None = None, bound: bool = True,
-    history: bool = True, progress: Callable[[dict], None] | None = None,
+    history: bool = True, progress: Callable[[dict], None] | None = None, closed_loop=None,
 ) -> Sweep:
     """Run ``trials`` trials at every error level (and, with ``bound``, the first-order worst-case bound).
+
+    The one sweep, open or closed loop: with ``closed_loop`` (``replan.trial.ClosedLoopTrials``) every plant is
+    identified and re-planned, the same plants and seeds, the same file format plus "replan"; no bound and no
+    histories then.
 
     Args:
         case: the case.
@@ -71,6 +75,7 @@ def sweep(
         history: keep every trial's base-rate history.
         progress: called with {"start": "bound" or "trials", "total": n} before each phase, {"sensitivity": i}
             after each bound rollout, and each finished trial record (any order).
+        closed_loop: the closed loop's trials (their specs, trial function and result keys), or None (open loop).
 
     Returns:
         Sweep (records sorted by level, then trial; failed trials included with their message).
@@ -82,7 +87,13 @@ def sweep(
     options = options or tracking.TrackOptions()
     _check_counts(trials, seed)
     options.validate()
-    specs = [TrialSpec(case, plan, model, options, e, k, seed, history) for e in errors for k in range(trials)]
+    run, empty, extra = run_spec, empty_record, {}
+    if closed_loop is not None:
+        specs = closed_loop.specs(case, plan, model=model, track=options, errors=errors, trials=trials, seed=seed)
+        run, empty, bound = closed_loop.run, closed_loop.empty, False
+        extra = closed_loop.meta(case, plan, model=model)
+    else:
+        specs = [TrialSpec(case, plan, model, options, e, k, seed, history) for e in errors for k in range(trials)]
     env = environment()  # before anything runs: the code the trials import
     t0 = time.perf_counter()
     sens = None
@@ -91,7 +102,7 @@ def sweep(
         if bound:
             sens = _bound_on(r, case, plan, model, options.reference_dt, progress)
         t_trials = time.perf_counter()
-        records = run_trials(r, specs, progress)
+        records = run_trials(r, specs, progress, run=run, empty=empty)
         t_end = time.perf_counter()
     wall = t_end - t0
     histories = _pop_histories(records)
@@ -103,8 +114,10 @@ def sweep(
         "wall_s": wall, "wall_trials_s": t_end - t_trials,
         "environment": env, "started": time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(time.time() - wall)),
         "seeding": "plant_seed = SeedSequence(seed, spawn_key=(round(error * 1e6), trial)).generate_state(1, uint64)[0]",
+        **extra,
     }
-    return Sweep(meta=meta, records=records, summary=summarize(records, errors, bounds), sensitivity=sens, histories=histories)
+    summary = replan_summary(records, errors) if closed_loop is not None else summarize(records, errors, bounds)
+    return Sweep(meta=meta, records=records, summary=summary, sensitivity=sens, histories=histories)
 
 
 def _check_counts(trials: int, seed: int) -> None:

@@ -17,6 +17,7 @@ from mjdetumble.analytic.initial import InitialState
 from mjdetumble.analytic.spin import omega_principal, transverse_fraction
 from mjdetumble.control.computed_torque import ComputedTorque, SampledHold, joint_inertias
 from mjdetumble.model.params import N_JOINTS
+from mjdetumble.planning.trajectory import LockedPlan
 from mjdetumble.studies.tracking.options import (
     DEFAULT_OPTIONS,
     TrackingError,
@@ -73,26 +74,31 @@ class Schedule:
     theta_d_ddot: np.ndarray
 
 
-def schedule(reference: Reference, options: TrackOptions, *, timestep: float, frame_every: float | None = None) -> Schedule:
+def schedule(reference: Reference | LockedPlan, options: TrackOptions, *, timestep: float,
+             frame_every: float | None = None) -> Schedule:
     """The events of a run on a plant of ``timestep`` s (no frames if ``frame_every`` is None or 0).
+
+    ``reference``: a ``Reference`` (its planned grid becomes events too) or a bare ``LockedPlan`` (no grid: the
+    closed loop, whose reference changes at each re-plan).
 
     Raises:
         TrackingError: a period, the grid step, the frame interval or the end is not a whole number of steps.
     """
     ts = timestep
-    n_man = whole_steps(reference.tf, ts, "maneuver duration", error=TrackingError)
+    path = getattr(reference, "path", reference)
+    n_man = whole_steps(path.tf, ts, "maneuver duration", error=TrackingError)
     k_ctrl = whole_steps(options.control_dt, ts, "control period", error=TrackingError)
     k_lock = whole_steps(options.lock_control_dt, ts, "lock control period", error=TrackingError)
     k_samp = whole_steps(options.sample_dt, ts, "sample interval", error=TrackingError)
-    grid_h = float(reference.t[1] - reference.t[0]) if len(reference.t) > 1 else reference.tf
-    k_grid = whole_steps(grid_h, ts, "reference grid step", error=TrackingError)
+    grid_h = getattr(reference, "grid_dt", None)
+    k_grid = whole_steps(grid_h, ts, "reference grid step", error=TrackingError) if grid_h else 0
     k_frame = whole_steps(frame_every, ts, "frame interval", error=TrackingError) if frame_every else 0
-    n_end = end_steps(options, timestep=ts, duration=reference.tf)
+    n_end = end_steps(options, timestep=ts, duration=path.tf)
 
     ctrl = np.concatenate([maneuver_control_steps(options, timestep=ts, n_maneuver=min(n_man, n_end)),
                            np.arange(n_man, n_end, k_lock)])
     samp = np.concatenate([np.arange(0, n_end + 1, k_samp), [min(n_man, n_end), n_end]])
-    grid = np.arange(0, min(n_man, n_end) + 1, k_grid)
+    grid = np.arange(0, min(n_man, n_end) + 1, k_grid) if k_grid else np.zeros(0, int)
     frame = np.arange(0, n_end + 1, k_frame) if k_frame else np.zeros(0, int)
     events = np.unique(np.concatenate([ctrl, samp, grid, frame]).astype(int))
     # each control update's hold: up to the next update (the lock's period after the last one)
@@ -105,7 +111,7 @@ def schedule(reference: Reference, options: TrackOptions, *, timestep: float, fr
         nxt = ctrl
     hold_steps[np.searchsorted(events, ctrl)] = nxt - ctrl
     k_coast = coast_steps(options, timestep=ts, offsets=events[events > n_man] - n_man)
-    theta_d, theta_d_dot, theta_d_ddot = reference.on_steps(events, ts, n_man)
+    theta_d, theta_d_dot, theta_d_ddot = path.at(events * ts)
     return Schedule(
         timestep=ts, k_coast=k_coast, n_maneuver=n_man, n_end=n_end, k_control=k_ctrl, k_lock=k_lock, steps=events, t=events * ts,
         hold_steps=hold_steps, control=np.isin(events, ctrl), sample=np.isin(events, samp), grid=np.isin(events, grid),
@@ -143,6 +149,10 @@ class Drive:
         self.saturated = np.zeros(sel.size, int)  # maneuver control periods with the commanded torque over the limit
         self.saturated_any = 0
         self.periods = 0
+
+    def reference_at(self, sched: Schedule, e: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The reference (angle, rate, acceleration) at event e: the schedule's (a closed loop's changes)."""
+        return sched.theta_d[e], sched.theta_d_dot[e], sched.theta_d_ddot[e]
 
     def update(self, plant, sched: Schedule, e: int) -> None:
         """The control update at event e of the schedule (the plant at that event's step)."""
@@ -205,8 +215,9 @@ def simulate(
     on_frame: Callable[[object, dict], None] | None = None,
     progress: Callable[[dict], None] | None = None,
     progress_every: float = 10.0,
+    drive: Callable[..., Drive] = Drive,
 ) -> TrackResult:
-    """Run the plant along a reference: maneuver to tf, lock, coast.
+    """Run the plant along a reference: maneuver to tf, lock, coast (the one plant loop, open and closed).
 
     Args:
         plant: a ``plant.Plant`` (its masses may differ from the controller's model).
@@ -223,6 +234,9 @@ def simulate(
         progress: callback(info) about every ``progress_every`` simulated seconds, info keys t,
             t_end, wall_s (s), joint_error (rad, max over the controlled joints now), torque (N m, max now).
         progress_every: s.
+        drive: makes the ``Drive`` from (plant, controller, options, state): what happens at each control update
+            (``Drive``: the law on the true state along the schedule's reference; the closed loop's drive,
+            ``studies.replan.loop``, reads sensors, identifies and re-plans).
 
     Returns:
         TrackResult.
@@ -234,7 +248,7 @@ def simulate(
     options.validate()
     sched = schedule(reference, options, timestep=plant.timestep, frame_every=frame_every if on_frame else None)
     plant.set_state(state)
-    drive = Drive(plant, controller, options, state)
+    drive = drive(plant, controller, options, state)
     rec = Recorder(int(sched.sample.sum()), controller.selected.size)
     report = _Progress(progress, progress_every, sched, controller.selected)
     frames = step = 0
@@ -258,8 +272,9 @@ def simulate(
             if step == sched.n_maneuver:
                 rec.at_tf(plant)
             if sched.sample[e]:
-                theta = rec.sample(plant, t, sched.theta_d[e], tau)
-                report(t, step, sched.theta_d[e], theta, tau)
+                theta_d = drive.reference_at(sched, e)[0]
+                theta = rec.sample(plant, t, theta_d, tau)
+                report(t, step, theta_d, theta, tau)
             if sched.frame[e]:
                 on_frame(plant, _frame_info(plant, t, step >= sched.n_maneuver))
                 frames += 1

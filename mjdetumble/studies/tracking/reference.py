@@ -8,7 +8,7 @@ from mjdetumble.analytic import kinematics as K
 from mjdetumble.analytic.spin import BASE_X, spin_axes
 from mjdetumble.model.rotations import quat_to_matrix
 from mjdetumble.planning.problem import PlanProblem, planned_motion
-from mjdetumble.planning.trajectory import is_locked
+from mjdetumble.planning.trajectory import LockedPlan
 from mjdetumble.studies.tracking.options import TrackOptions
 
 
@@ -36,7 +36,8 @@ class Reference:
         self.x = np.asarray(x, float)
         self.tf = float(problem.case.duration)
         self.selected = np.asarray(problem.case.selected)
-        self.theta_f = self.family.evaluate(self.x, np.array([self.tf]))[0][0]
+        self.path = LockedPlan(self.family, self.x, self.tf)
+        self.theta_f = self.path.theta_f
         motion = planned_motion(problem, self.x, dt=dt, uniform=True)  # the tracker's grid
         self.motion = motion
         self.t = motion.t
@@ -47,31 +48,11 @@ class Reference:
         self.axes = axes
         self.omega_s = self.omega_world @ axes
 
+    @property
+    def grid_dt(self) -> float:
+        """The planned grid's step, s (the whole maneuver if the grid is one point)."""
+        return float(self.t[1] - self.t[0]) if len(self.t) > 1 else self.tf
+
     def joints(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Reference (angle rad, rate rad/s, acceleration rad/s^2) of the 8 controlled joints at t, s.
-
-        After tf: the final angles at rest (the lock).
-        """
-        if is_locked(t, self.tf):
-            z = np.zeros_like(self.theta_f)
-            return self.theta_f.copy(), z, z.copy()
-        th, thd, thdd = self.family.evaluate(self.x, np.array([t]))
-        return th[0], thd[0], thdd[0]
-
-    def on_steps(self, steps: np.ndarray, timestep: float, n_maneuver: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The reference at many plant steps at once, the lock from step ``n_maneuver`` (tf) on.
-
-        Args:
-            steps: (e,) plant step counts (increasing).
-            timestep: plant timestep, s.
-            n_maneuver: tf in plant steps.
-
-        Returns:
-            (angle rad, rate rad/s, acceleration rad/s^2), each (e, 8).
-        """
-        ref = [np.empty((len(steps), self.selected.size)) for _ in range(3)]
-        man = steps < n_maneuver
-        for r, v in zip(ref, self.family.evaluate(self.x, steps[man] * timestep), strict=True):
-            r[man] = v
-        ref[0][~man], ref[1][~man], ref[2][~man] = self.theta_f, 0.0, 0.0
-        return ref[0], ref[1], ref[2]
+        """Reference (angle rad, rate rad/s, acceleration rad/s^2) of the 8 controlled joints at t, s (``LockedPlan``)."""
+        return self.path.joints(t)

@@ -37,6 +37,7 @@ class TrackResult:
         end_omega_world: (3,) base angular velocity at the end, inertial, rad/s.
         end_base_x: (3,) the base's x axis at the end, inertial (fixes the spin axes' signs).
         tf_inertia, tf_omega_world, tf_base_x: the same at tf (None if the run stopped earlier).
+        tf_theta: (14,) joint angles at tf, rad.  tf_base_R: (3, 3) base rotation at tf (None if it stopped earlier).
         mode, hold, control_dt: the options used.
         frames: number of frames handed to ``on_frame``.
         wall_s: wall time of the loop, s.
@@ -78,6 +79,8 @@ class TrackResult:
     saturated_periods: np.ndarray | None = None
     control_periods: int = 0
     saturated_any: int = 0
+    tf_theta: np.ndarray | None = None
+    tf_base_R: np.ndarray | None = None
 
 
 class Recorder:
@@ -99,7 +102,7 @@ class Recorder:
         self.i = 0
         self.grid_t: list[float] = []
         self.grid_w: list[np.ndarray] = []
-        self.tf_inertia = self.tf_omega = self.tf_base_x = None
+        self.tf_inertia = self.tf_omega = self.tf_base_x = self.tf_theta = self.tf_base_R = None
 
     def grid(self, plant, t: float) -> None:
         """Record the base rate (inertial, rad/s) at a grid time t, s, of the planned rollout."""
@@ -110,6 +113,7 @@ class Recorder:
         """Record the locked inertia, base rate and base x axis at tf (inertial frame)."""
         self.tf_inertia, self.tf_omega = plant.locked_inertia(), plant.base_omega_world()
         self.tf_base_x = plant.base_rotation()[:, 0].copy()
+        self.tf_theta, self.tf_base_R = plant.joint_angles(), plant.base_rotation()
 
     def sample(self, plant, t: float, theta_d: np.ndarray, torque: np.ndarray) -> np.ndarray:
         """Record one sample at t, s, with the reference angles (8,) rad and the torques (14,) N m.
@@ -157,6 +161,8 @@ class Recorder:
             tf_inertia=self.tf_inertia,
             tf_omega_world=self.tf_omega,
             tf_base_x=self.tf_base_x,
+            tf_theta=self.tf_theta,
+            tf_base_R=self.tf_base_R,
             mode=mode,
             hold=hold,
             control_dt=control_dt,
