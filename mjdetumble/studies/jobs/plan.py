@@ -12,19 +12,50 @@ import numpy as np
 
 from mjdetumble.model.cases import AUTO, CASE_SCHEMA, START_MODES, TRAJECTORY_SCHEMA, CaseError, case_for, with_overrides
 from mjdetumble.model.params import load_model
-from mjdetumble.planning.capture import CaptureOptions, plan_capture
+from mjdetumble.planning.capture import BUDGET_MAX_S, CaptureOptions, plan_capture
 from mjdetumble.planning.family import case_family, describe
 from mjdetumble.planning.hold import hold_test as run_hold_test
 from mjdetumble.planning.optimizers import METHODS, Status, method_options
-from mjdetumble.planning.optimizers.defaults import CLI_MAX_ITER
+from mjdetumble.planning.optimizers.defaults import CLI_MAX_ITER, RestartOptions
 from mjdetumble.planning.plan_file import Plan, PlanError, save_plan
 from mjdetumble.planning.plan_schema import ROLLOUT_MIN_STEPS, check_rollout_dt
 from mjdetumble.planning.problem import ROLLOUT_DT, PlannedMotion, PlanProblem, plan, planned_motion
 from mjdetumble.studies import figures as plots
-from mjdetumble.studies.jobs.options import DURATION, TORQUE_MAX, CaptureFlags, CaseFlags, RestartFlags
+from mjdetumble.studies.jobs.options import DURATION, TORQUE_MAX, CaseFlags
 from mjdetumble.studies.jobs.run_checks import InputError, check_file, parse_given, refuse_given
 from mjdetumble.util import flags
 from mjdetumble.util import options as opt
+
+ITER_MAX = 100_000  # [choice] Gauss-Newton ends its attempts in 5-80 iterations; PSO's paper budget is 200
+RESTARTS_MAX = 1000  # [choice] a Case 2 attempt costs 1-5 s: a thousand are about an hour
+_R = RestartOptions()
+_PLANNER = "Gauss-Newton restarts (planning.optimizers.defaults.RestartOptions)"
+
+
+@dataclasses.dataclass(frozen=True)
+class RestartFlags:
+    """The Gauss-Newton planner's budget: iterations per attempt and attempts per start pool."""
+
+    max_iter: int | None = opt.option(None, f"iteration budget of each attempt (default: gn {CLI_MAX_ITER['gn']} per attempt, "
+                                  f"pso {CLI_MAX_ITER['pso']})", kind="int", low=0, low_open=True, high=ITER_MAX,
+                                  why="attempts end in 5-80 iterations", group=_PLANNER)
+    restarts: int = opt.option(_R.restarts, "gn: attempts from the local start pool", kind="int", low=0, high=RESTARTS_MAX,
+                           why="a thousand attempts are about an hour", group=_PLANNER)
+    wide_restarts: int = opt.option(_R.wide_restarts, "gn: then attempts from a pool over the central 30% of the box",
+                                kind="int", low=0, high=RESTARTS_MAX, why="a thousand attempts are about an hour",
+                                group=_PLANNER)
+    global_restarts: int = opt.option(_R.global_restarts, "gn: then attempts from a uniform pool over the box", kind="int",
+                                  low=0, high=RESTARTS_MAX, why="a thousand attempts are about an hour", group=_PLANNER)
+
+
+@dataclasses.dataclass(frozen=True)
+class CaptureFlags:
+    """The auto start's search (``planning.capture``)."""
+
+    budget: float = opt.option(CaptureOptions.budget_s, "auto start: wall time of a capture's whole search (then 'no plan: "
+                           "time budget')", unit="s", low=0, low_open=True, high=BUDGET_MAX_S,
+                           why="an hour per capture is a unit typo, not a search")
+
 
 _RANGE = CASE_SCHEMA.field("range_deg")
 _TERM = TRAJECTORY_SCHEMA.field("start_term_s")

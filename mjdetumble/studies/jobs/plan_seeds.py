@@ -11,7 +11,8 @@ from mjdetumble.model.cases import CaseError, case_for
 from mjdetumble.model.params import load_model
 from mjdetumble.planning.optimizers import METHODS
 from mjdetumble.planning.optimizers.defaults import CLI_MAX_ITER
-from mjdetumble.studies.jobs.options import ITER_MAX, CaseFlags
+from mjdetumble.studies.jobs.options import CaseFlags
+from mjdetumble.studies.jobs.plan import ITER_MAX
 from mjdetumble.studies.jobs.run_checks import InputError, check_file, parse_given, refuse_given
 from mjdetumble.studies.seed_study import seed_study
 from mjdetumble.util import options as opt

@@ -13,7 +13,8 @@ from mjdetumble.model.cases import CaseError, packaged_cases
 from mjdetumble.model.params import load_model
 from mjdetumble.planning.capture import CaptureOptions
 from mjdetumble.studies.capture_suite import SUITE_FORMAT, run_suite
-from mjdetumble.studies.jobs.options import CaptureFlags, RunnerFlags
+from mjdetumble.studies.jobs.options import RunnerFlags
+from mjdetumble.studies.jobs.plan import CaptureFlags
 from mjdetumble.studies.jobs.run_checks import InputError
 from mjdetumble.studies.robustness.draws import RobustnessError
 from mjdetumble.studies.robustness.runner import Runner

@@ -23,7 +23,7 @@ from mjdetumble.planning.plan_file import Plan, PlanError
 from mjdetumble.planning.problem import resolve_plan
 from mjdetumble.studies import robustness as R
 from mjdetumble.studies import tracking
-from mjdetumble.studies.jobs.options import CaseFlags, ClosedLoopFlags, CoastFlags, RunnerFlags
+from mjdetumble.studies.jobs.options import CaseFlags, RunnerFlags
 from mjdetumble.studies.jobs.run_checks import (
     below_one,
     check_dir,
@@ -34,6 +34,8 @@ from mjdetumble.studies.jobs.run_checks import (
     refuse_given,
     staged,
 )
+from mjdetumble.studies.jobs.track import CoastFlags
+from mjdetumble.studies.replan.options import ClosedLoopFlags
 from mjdetumble.studies.replan.trial import ClosedLoopTrials
 from mjdetumble.studies.robustness.report import check_result
 from mjdetumble.util import options as opt

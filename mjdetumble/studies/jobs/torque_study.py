@@ -10,7 +10,8 @@ from mjdetumble.model.cases import CaseError, load_case
 from mjdetumble.model.params import load_model
 from mjdetumble.planning.optimizers import method_options
 from mjdetumble.planning.optimizers.defaults import CLI_MAX_ITER
-from mjdetumble.studies.jobs.options import TORQUE_MAX, RestartFlags
+from mjdetumble.studies.jobs.options import TORQUE_MAX
+from mjdetumble.studies.jobs.plan import RestartFlags
 from mjdetumble.studies.jobs.run_checks import InputError
 from mjdetumble.studies.torque_study import FAMILIES, LIMITS_NM, markdown, sweep
 from mjdetumble.util import options as opt

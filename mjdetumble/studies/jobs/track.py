@@ -21,17 +21,10 @@ from mjdetumble.planning.plan_file import Plan, PlanError
 from mjdetumble.planning.problem import resolve_plan
 from mjdetumble.sim.plant import PlantWarning
 from mjdetumble.studies import tracking
-from mjdetumble.studies.jobs.options import (
-    CaseFlags,
-    ClosedLoopFlags,
-    CoastFlags,
-    ControlFlags,
-    PlantFlags,
-    RenderFlags,
-    frame_size,
-)
+from mjdetumble.studies.jobs.options import DURATION, CaseFlags
 from mjdetumble.studies.jobs.run_checks import (
     InputError,
+    below_one,
     check_dir,
     check_file,
     check_replaceable,
@@ -40,6 +33,8 @@ from mjdetumble.studies.jobs.run_checks import (
     refuse_given,
     staged,
 )
+from mjdetumble.studies.replan.options import ClosedLoopFlags
+from mjdetumble.studies.tracking.options import MODES, PAPER_COAST_DT, TrackOptions
 from mjdetumble.util import options as opt
 from mjdetumble.util.atomic import atomic_savez, atomic_write_json
 from mjdetumble.util.outputs import staged_folder
@@ -50,6 +45,91 @@ _TRANSVERSE_TARGET = 1e-3  # transverse fraction at the end (issue 5; printed as
 
 _FILES = ("metrics.json", "history.npz", "fig5_omega_s.png", "fig6_torques.png", "fig7_omega_error.png", "joint_error.png",
           "still.png", "track.mp4")  # what a run writes into its folder (an older run's are replaced with it)
+
+
+# (Seconds) the longest coast: the case schema's longest maneuver. With the joints locked the system turns as one
+# rigid body, so a longer coast only accumulates integration drift (and at 2 ms an hour is 1.8e6 plant steps)
+COAST_MAX = DURATION.high
+COAST_DT_MAX = 0.01  # (Seconds) at 5 ms MuJoCo's welds already soften 6x (docs/tracking.md, "The coast step")
+CONTROL_DT_MAX = 1.0  # (Seconds) [choice] one update a second: Case 2's capture transient (0 -> 245 N m) lasts 0.3 s
+FPS_MAX = 120.0  # [choice] frames per second no screen shows
+CLIP_MAX = 600.0  # (Seconds) ten minutes of video: 18,000 frames at 30 fps, about 9 minutes of rendering at 29 ms a frame
+_T = TrackOptions()
+
+
+@dataclasses.dataclass(frozen=True)
+class CoastFlags:
+    """How long a tracking run goes on after tf, and at which step."""
+
+    coast: float = opt.option(_T.coast, "seconds simulated after tf, joints locked", unit="s", low=0, high=COAST_MAX,
+                          why="an hour: the locked system turns as one rigid body, a longer coast adds only drift")
+    coast_dt: float = opt.option(_T.coast_dt, f"longest plant timestep of the locked coast ({PAPER_COAST_DT:g}: the plant's "
+                             "own, as the reproduction runs; --mode pd always coasts at the plant's own; docs/tracking.md, "
+                             "'The coast step')", unit="s", low=0, low_open=True, high=COAST_DT_MAX,
+                             why="at 5 ms MuJoCo's welds already soften 6x")
+    until: float | None = opt.option(None, "stop the simulation at this time (a preview; results cover what ran)", unit="s",
+                                 low=0, low_open=True, high=DURATION.high + COAST_MAX,
+                                 why="the longest maneuver plus the longest coast")
+
+
+@dataclasses.dataclass(frozen=True)
+class PlantFlags:
+    """The plant's inertia perturbation (paper section 4.3)."""
+
+    inertia_error: float = opt.option(0.0, "perturb the PLANT's masses and inertias by up to this relative error, e.g. 0.03; "
+                                  "planner and controller keep the nominal model", parse=below_one,
+                                  low=0, high=1, high_open=True)
+    seed: int = opt.option(0, "seed of the inertia perturbation (needs --inertia-error)", kind="seed")
+
+
+@dataclasses.dataclass(frozen=True)
+class ControlFlags:
+    """The tracker: its law and its rates."""
+
+    mode: str = opt.option(_T.mode, "computed_torque: the paper's law; pd: MuJoCo position servos, gains x joint inertia, "
+                       "no model", kind="choice", choices=MODES)
+    control_dt: float = opt.option(_T.control_dt, "control period of the maneuver", unit="s", low=0, low_open=True,
+                               high=CONTROL_DT_MAX, why="Case 2's capture transient lasts 0.3 s")
+    lock_control_dt: float = opt.option(_T.lock_control_dt, "control period of the lock after tf", unit="s", low=0,
+                                    low_open=True, high=CONTROL_DT_MAX, why="[choice] one update a second")
+    hold: str = opt.option(_T.hold, "torque held between updates: predictive (extrapolated to mid-period) or zoh (as "
+                       "computed)", kind="choice", choices=("predictive", "zoh"))
+
+
+def frame_size(text: str) -> tuple[int, int]:
+    """(width, height) pixels from "WxH", at least 16x16.
+
+    Raises:
+        ValueError: another form.
+    """
+    w, _, h = str(text).partition("x")
+    if not (w.isdigit() and h.isdigit() and int(w) >= 16 and int(h) >= 16):
+        raise ValueError(f"--size must look like 640x480 (at least 16x16), got {text!r}")
+    return int(w), int(h)
+
+
+def size_flag(text: str) -> str:
+    """An argparse type for ``--size``: "WxH", at least 16x16 pixels (the text, as ``run`` takes it)."""
+    try:
+        frame_size(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must look like 640x480 (at least 16x16), got {text!r}") from None
+    return text
+
+
+@dataclasses.dataclass(frozen=True)
+class RenderFlags:
+    """The time-lapse video."""
+
+    render: bool = opt.option(False, "also render a captioned time-lapse MP4 and a still (MUJOCO_GL=egl)", kind="bool")
+    video: Path | None = opt.option(None, "MP4 path (default <out>/track.mp4; implies --render)", kind="out_file")
+    camera: str = opt.option("overview", "camera for --render: overview, side or top", kind="text")
+    shadows: bool = opt.option(False, "render shadows (about 3x slower per frame on CPU)", kind="bool")
+    size: str = opt.option("640x480", "video frame size WxH, pixels, at most 1280x720", kind="text", parse=size_flag)
+    fps: float = opt.option(30.0, "video frames per second", low=0, low_open=True, high=FPS_MAX,
+                            why="[choice] no screen shows more")
+    clip_seconds: float = opt.option(12.0, "about how long the time-lapse lasts", unit="s", low=0, low_open=True,
+                                     high=CLIP_MAX, why="ten minutes: about 9 minutes of rendering")
 
 
 @dataclasses.dataclass(frozen=True)
