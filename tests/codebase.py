@@ -154,6 +154,20 @@ def layer_lines() -> dict[str, tuple[int, int]]:
     return out
 
 
+def summary_line(path: Path) -> str:
+    """The first line of a module's docstring ("" if it has none)."""
+    doc = ast.get_docstring(ast.parse(path.read_text())) or ""
+    return doc.strip().splitlines()[0] if doc.strip() else ""
+
+
+def module_table() -> str:
+    """Every module of the package and the envs as Markdown rows: module, what it is (its docstring's first line)."""
+    rows = ["| module | what it is |", "| --- | --- |"]
+    for name, path in sorted(FILES.items()):
+        rows.append(f"| `{name}` | {summary_line(path).replace('|', '/')} |")
+    return "\n".join(rows) + "\n"
+
+
 def main() -> None:
     rows = layer_lines()
     print("| layer | lines | code lines |\n| --- | ---: | ---: |")
@@ -172,4 +186,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    if "--modules" in sys.argv:
+        print(module_table(), end="")
+    else:
+        main()

@@ -97,3 +97,10 @@ def test_mujoco_free_layers_do_not_load_mujoco(module):
 def test_no_import_circles():
     """Issue 26: no two modules import each other, through any path, function-level imports included."""
     assert codebase.circles() == []
+
+
+def test_the_architecture_doc_lists_every_module():
+    """Issue 26: docs/architecture.md lists every module (the table between its markers is generated)."""
+    text = (ROOT / "docs/architecture.md").read_text()
+    block = text.split("<!-- modules -->\n", 1)[1].split("<!-- /modules -->", 1)[0]
+    assert block == codebase.module_table(), "docs/architecture.md is stale: regenerate with python tests/codebase.py --modules"
