@@ -21,62 +21,13 @@ Examples:
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from mjdetumble.util import flags  # noqa: E402
+from mjdetumble.studies.jobs.train import main  # noqa: E402
 from mjdetumble.util.outputs import run_main  # noqa: E402
 
-
-def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add = ap.add_argument
-    add("--algo", choices=("ppo", "sac"), default="ppo", help="algorithm (default ppo)")
-    add("--mode", choices=("torque", "residual"), default="torque",
-        help="action mode: torques, or a residual on the plan's computed-torque tracker (default torque)")
-    add("--steps", type=flags.positive_int, help="env steps of training (default 1000000; --quick 300000)")
-    add("--num-envs", type=flags.positive_int, help="batched envs (default 256 for ppo, 32 for sac)")
-    add("--seed", type=flags.seed, default=0, help="seed of the learner and the training starts (default 0)")
-    add("--case", default="1", help="packaged case name or number (default 1)")
-    add("--tumble-noise", type=flags.nonnegative_float, default=0.0, help="start perturbation of the env (default 0)")
-    add("--inertia-error", type=flags.number(low=0, high=0.5), default=0.0,
-        help="relative plant inertia error in training, and the held-out plants of the evaluation (default 0)")
-    add("--out", type=flags.output_dir, help="output folder (default out/learning/<algo>_<mode>)")
-    add("--json", type=flags.output_file, help="also write the result here")
-    add("--quick", action="store_true", help="a short run (300000 steps, 3 evaluation episodes): <= 10 min on 2 cores")
-    add("--episodes", type=flags.positive_int, help="final MuJoCo evaluation episodes (default 10; --quick 3)")
-    add("--eval", type=flags.input_file, metavar="POLICY", help="re-evaluate a saved policy (its policy.json or policy.zip)")
-    add("--video", type=flags.output_file, help="also render one MuJoCo episode of the policy into this MP4")
-    add("--reward-scale", type=flags.positive_float, default=10.0, help="factor on the rewards the learner sees (default 10)")
-    add("--net", type=flags.positive_int, nargs="+", default=[64, 64], help="hidden layer sizes (default 64 64)")
-    add("--log-std", type=flags.number(low=-10, high=2), default=-1.0, help="initial log std of the Gaussian policy (default -1)")
-    add("--raw-obs", action="store_true", help="feed the raw observation (default: the fixed scaling of envs.sb3)")
-    add("--termination-penalty", type=flags.positive_float,
-        help="termination penalty of the training env only (reward shaping; default: the env's, 1)")
-    add("--gamma", type=flags.number(low=0, high=1, low_open=True), default=0.995, help="discount (default 0.995)")
-    add("--gae-lambda", type=flags.fraction, default=0.95, help="PPO's GAE lambda (default 0.95)")
-    add("--eval-every", type=flags.positive_int, help="env steps between MuJoCo evaluations (default 200000; --quick 75000)")
-    add("--quiet", action="store_true", help="no progress bar")
-    return ap
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = _parser()
-    args = ap.parse_args(argv)
-    if args.eval is not None and args.quick:
-        ap.error("--quick is an option of a training run, not of --eval")
-    try:
-        import stable_baselines3  # noqa: F401
-    except ImportError:
-        print("train.py needs Stable-Baselines3: pip install -e '.[rl]'", file=sys.stderr)
-        return 2
-    from envs.learning.job import run
-
-    return run(**vars(args))
-
-
 if __name__ == "__main__":
-    sys.exit(run_main(main))
+    sys.exit(run_main(lambda: main(description=__doc__)))

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 import envs  # noqa: F401
-from envs.learning import evaluate as ev
-from envs.learning.plants import TRAIN_TRIAL0, batched_envs, plant_models, set_batched_plant
 from envs.sb3 import ObservationScaler, SameStepVecEnv
 from mjdetumble.model.params import load_model
+from mjdetumble.studies.learning import evaluate as ev
+from mjdetumble.studies.learning.plants import TRAIN_TRIAL0, batched_envs, plant_models, set_batched_plant
 from mjdetumble.studies.robustness.draws import trial_seed
 from mjdetumble.studies.tracking import plant_model_for
 
@@ -119,9 +119,9 @@ def test_zero_policy_episode_and_summary_on_mujoco():
 
 @needs_sb3
 def test_sb3_vec_env_trains_saves_and_loads(tmp_path):
-    from envs.learning import policy as pol
-    from envs.learning.train import TrainConfig, _model, scaler_for
     from envs.sb3 import to_sb3
+    from mjdetumble.studies.learning import policy as pol
+    from mjdetumble.studies.learning.train import TrainConfig, _model, scaler_for
 
     cfg = TrainConfig(steps=64, num_envs=4, eval_every=10**9, rollout=32)
     v = _vec(4)
@@ -142,7 +142,7 @@ def test_sb3_vec_env_trains_saves_and_loads(tmp_path):
 
 
 def test_sim_to_sim_gap_of_zero_action_is_small():
-    from envs.learning.job import batched_return
+    from mjdetumble.studies.learning.job import batched_return
 
     zero = lambda obs: np.zeros((np.atleast_2d(obs).shape[0], 8), np.float32)  # noqa: E731
     bat = batched_return(zero, [0], [None], {"case": "case1", "action_mode": "torque", "tumble_noise": 0.0})
@@ -153,7 +153,7 @@ def test_sim_to_sim_gap_of_zero_action_is_small():
 def test_learning_curve_and_study(tmp_path):
     import json
 
-    from envs.learning.study import collect
+    from mjdetumble.studies.learning.study import collect
 
     res = {"algo": "ppo", "mode": "torque", "env_options": {"case": "case1"}, "env_steps": 200, "wall_s": 1.0,
            "eval_return": -0.1, "eval_return_std": 0.0, "final_transverse_fraction": 0.1, "zero_return": -0.94,

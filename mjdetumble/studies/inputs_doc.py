@@ -18,6 +18,7 @@ from mjdetumble.studies.jobs.replan import ReplanFigureJob
 from mjdetumble.studies.jobs.robustness import RobustnessJob
 from mjdetumble.studies.jobs.torque_study import TorqueStudyJob
 from mjdetumble.studies.jobs.track import TrackJob
+from mjdetumble.studies.jobs.train import TrainJob
 from mjdetumble.util import options
 from mjdetumble.util.atomic import atomic_write_text
 
@@ -74,7 +75,7 @@ SECTIONS = (
 JOB_OPTIONS = (("scripts/track.py", TrackJob), ("scripts/plan.py", PlanJob), ("scripts/robustness.py", RobustnessJob),
                ("scripts/plan_suite.py", PlanSuiteJob), ("scripts/plan_seeds.py", PlanSeedsJob),
                ("scripts/crossval.py", CrossvalJob), ("scripts/fuel.py", FuelJob), ("scripts/replan.py", ReplanFigureJob),
-               ("scripts/torque_study.py", TorqueStudyJob))
+               ("scripts/torque_study.py", TorqueStudyJob), ("scripts/train.py", TrainJob))
 _OPTIONS_HEADER = """## Command-line options
 
 The options of these scripts are declared once, as the fields of one frozen dataclass per job

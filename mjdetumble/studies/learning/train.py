@@ -10,10 +10,10 @@ import time
 
 import numpy as np
 
-from envs.learning import evaluate as ev
-from envs.learning.plants import batched_envs, plant_models
-from envs.learning.policy import LearnedPolicy, _require_sb3
 from envs.sb3 import ObservationScaler, SameStepVecEnv, to_sb3
+from mjdetumble.studies.learning import evaluate as ev
+from mjdetumble.studies.learning.plants import batched_envs, plant_models
+from mjdetumble.studies.learning.policy import LearnedPolicy, _require_sb3
 
 
 @dataclasses.dataclass

@@ -1,6 +1,6 @@
 """Collect training runs (their train.json) into the committed study: docs/learning.json and docs/figures/learning/.
 
-    python -m envs.learning.study NAME=out/learning/RUN/train.json ... [--json docs/learning.json]
+    python -m mjdetumble.studies.learning.study NAME=out/learning/RUN/train.json ... [--json docs/learning.json]
                                    [--figures docs/figures/learning]
 
 Each run keeps its result with a short per-episode list and the curve thinned to 200 rows; its learning curve is
@@ -14,7 +14,7 @@ import json
 import sys
 from pathlib import Path
 
-from envs.learning.figure import learning_curve
+from mjdetumble.studies.learning.figure import learning_curve
 from mjdetumble.util.atomic import atomic_write_json
 
 _DROP = ("eval_episodes", "reference_episodes")

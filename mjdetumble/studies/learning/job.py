@@ -1,4 +1,4 @@
-"""``run(**options)``: everything ``scripts/train.py`` does after parsing (train, or re-evaluate with ``eval_policy``).
+"""``run(options)``: everything ``scripts/train.py`` does after parsing (train, or re-evaluate with ``eval``).
 
 A training run writes, into its output folder (whole or not at all: ``staged_folder``):
 
@@ -15,12 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
-from envs.learning import evaluate as ev
-from envs.learning import policy as pol
-from envs.learning.figure import learning_curve
-from envs.learning.plants import plant_models
-from envs.learning.train import TrainConfig, train
 from mjdetumble.model.cases import load_case
+from mjdetumble.studies.learning import evaluate as ev
+from mjdetumble.studies.learning import policy as pol
+from mjdetumble.studies.learning.figure import learning_curve
+from mjdetumble.studies.learning.plants import plant_models
+from mjdetumble.studies.learning.train import TrainConfig, train
 from mjdetumble.util.atomic import atomic_write_json
 from mjdetumble.util.outputs import staged_folder
 
@@ -39,8 +39,8 @@ def batched_return(policy, seeds, plants, options: dict) -> dict:
     """The same episodes on the batched analytic env (one env each): mean return and median final f."""
     import gymnasium as gym
 
-    from envs.learning.plants import set_batched_plant
     from envs.task import ENV_ID
+    from mjdetumble.studies.learning.plants import set_batched_plant
 
     rets, fs = [], []
     for j, s in enumerate(seeds):
@@ -143,11 +143,14 @@ def _config(o: dict) -> TrainConfig:
         eval_every=o["eval_every"] or (QUICK["eval_every"] if quick else 200_000))
 
 
-def run(*, algo="ppo", mode="torque", steps=None, num_envs=None, seed=0, case="1", tumble_noise=0.0, inertia_error=0.0,
-        out=None, json=None, quick=False, episodes=None, eval=None, video=None, reward_scale=10.0, net=(64, 64),
-        log_std=-1.0, raw_obs=False, termination_penalty=None, gamma=0.995, gae_lambda=0.95, eval_every=None, quiet=False) -> int:
-    """Train a policy and evaluate it (or, with ``eval``, re-evaluate a saved one); the exit code."""
-    o = dict(locals())
+def run(o: dict) -> int:
+    """Train a policy and evaluate it (or, with ``eval``, re-evaluate a saved one); the exit code.
+
+    Args:
+        o: the options of ``scripts/train.py`` (``studies.jobs.train.TrainJob``'s fields, checked there).
+    """
+    quick, episodes, eval, json, video = o["quick"], o["episodes"], o["eval"], o["json"], o["video"]  # noqa: A001
+    inertia_error, out, quiet = o["inertia_error"], o["out"], o["quiet"]
     episodes = episodes or (QUICK["episodes"] if quick else 10)
     if eval is not None:
         return _reevaluate(Path(eval), episodes=episodes, inertia_error=inertia_error or None, json_path=json, video=video)

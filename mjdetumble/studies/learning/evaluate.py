@@ -8,9 +8,9 @@ import gymnasium as gym
 import numpy as np
 
 import envs  # noqa: F401  (registers the id)
-from envs.learning.plants import set_mujoco_plant
 from envs.task import ENV_ID
 from mjdetumble.model.params import Model
+from mjdetumble.studies.learning.plants import set_mujoco_plant
 
 Policy = Callable[[np.ndarray], np.ndarray]  # observation (33,) -> action (8,)
 
