@@ -19,7 +19,7 @@ JOBS = sorted(m.name for m in pkgutil.iter_modules(jobs.__path__) if m.name not 
 def _declared(module):
     """The job's options dataclass (its ``OPTIONS``), if its options are declared once, with a ``parser`` built from it."""
     cls = getattr(module, "OPTIONS", None)
-    return cls if cls is not None and dataclasses.is_dataclass(cls) and hasattr(module, "parser") else None
+    return cls if cls is not None and dataclasses.is_dataclass(cls) and hasattr(module, "main") else None
 
 
 def test_every_job_is_walked():
@@ -32,7 +32,7 @@ def test_parser_dataclass_and_run_agree(name):
     cls = _declared(module)
     assert cls is not None, f"{name}: its options are not declared once (util.options)"
     fields = {f.name: f for f in dataclasses.fields(cls)}
-    parsed = vars(module.parser().parse_args([]))
+    parsed = vars(opt.parser(cls).parse_args([]))
     assert set(parsed) == set(fields), name
     for k, v in parsed.items():
         assert (tuple(v) if isinstance(v, list) else v) == fields[k].default, (name, k)

@@ -25,6 +25,7 @@ from mjdetumble.studies.jobs import robustness as robustness_job
 from mjdetumble.studies.jobs import track as track_job
 from mjdetumble.studies.jobs.run_checks import InputError, check_value, parse_given
 from mjdetumble.util import flags
+from mjdetumble.util import options as opt
 
 ROOT = Path(__file__).resolve().parents[1]
 _QUICK_CV = dict(seconds=1.0, open_loop_seconds=0.0, states=2, no_figure=True)
@@ -131,7 +132,7 @@ def test_conflicting_flags_are_a_usage_error(scripts, spots, capsys, script, arg
 
 
 def test_given_flags_and_defaults():
-    ap = track_job.parser()
+    ap = opt.parser(track_job.OPTIONS)
     args, given = parse_given(ap, ["--mode", "pd", "--render", "--size", "320x240"])
     assert given == {"mode", "render", "size"}
     assert vars(args) == {**vars(ap.parse_args([])), "mode": "pd", "render": True, "size": "320x240"}

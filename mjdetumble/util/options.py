@@ -193,6 +193,16 @@ def add_arguments(parser: argparse.ArgumentParser, cls, *, only: Iterable[str] |
         target.add_argument(flag_of(f.name, spec), **kw)
 
 
+def parser(cls, description: str | None = None) -> argparse.ArgumentParser:
+    """A script's command line: an argparse parser with every option of ``cls``.
+
+    ``description`` (the script's docstring) is shown as written.
+    """
+    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_arguments(ap, cls)
+    return ap
+
+
 def check(name: str, spec: Spec, value, default=None):
     """One value checked by its option's rule (the command line's), converted.
 

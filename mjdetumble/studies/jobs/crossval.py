@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import sys
 import time
@@ -48,16 +47,9 @@ class CrossvalJob(CaseFlags):
 OPTIONS = CrossvalJob  # the job's options, declared once (tests/test_options.py walks every job's)
 
 
-def parser(description: str | None = None) -> argparse.ArgumentParser:
-    """The command line of ``scripts/crossval.py``, built from ``CrossvalJob``."""
-    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
-    opt.add_arguments(ap, CrossvalJob)
-    return ap
-
-
 def main(argv: list[str] | None = None, *, description: str | None = None) -> int:
     """``scripts/crossval.py``: parse, refuse flags that cannot apply together, run."""
-    ap = parser(description)
+    ap = opt.parser(CrossvalJob, description)
     args, given = parse_given(ap, argv)
     refuse_given(ap, given, ("out",), allowed=not args.no_figure, why="the figure's folder, given with --no-figure")
     return run(**vars(args))

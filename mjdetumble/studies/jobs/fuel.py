@@ -278,16 +278,9 @@ class FuelJob:
 OPTIONS = FuelJob  # the job's options, declared once (tests/test_options.py walks every job's)
 
 
-def parser(description: str | None = None) -> argparse.ArgumentParser:
-    """The command line of ``scripts/fuel.py``, built from ``FuelJob``."""
-    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
-    opt.add_arguments(ap, FuelJob)
-    return ap
-
-
 def main(argv: list[str] | None = None, *, description: str | None = None) -> int:
     """``scripts/fuel.py``: parse, refuse flags that cannot apply together, run."""
-    ap = parser(description)
+    ap = opt.parser(FuelJob, description)
     args = ap.parse_args(argv)
     for conflict in option_conflicts(case=args.case, plan=args.plan, routes=args.routes):
         ap.error(conflict)

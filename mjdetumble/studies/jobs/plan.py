@@ -113,16 +113,9 @@ OPTIONS = PlanJob  # the job's options, declared once (tests/test_options.py wal
 _GN_ONLY = ("restarts", "wide_restarts", "global_restarts", "coarse_dt")
 
 
-def parser(description: str | None = None) -> argparse.ArgumentParser:
-    """The command line of ``scripts/plan.py``, built from ``PlanJob``."""
-    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
-    opt.add_arguments(ap, PlanJob)
-    return ap
-
-
 def main(argv: list[str] | None = None, *, description: str | None = None) -> int:
     """``scripts/plan.py``: parse, refuse flags that cannot apply together, run."""
-    ap = parser(description)
+    ap = opt.parser(PlanJob, description)
     args, given = parse_given(ap, argv)
     refuse_given(ap, given, _GN_ONLY, allowed=args.method == "gn", why="options of the Gauss-Newton planner, given with "
                  "--method pso")

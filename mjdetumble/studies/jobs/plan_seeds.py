@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import sys
 from pathlib import Path
@@ -32,16 +31,9 @@ class PlanSeedsJob(CaseFlags):
 OPTIONS = PlanSeedsJob  # the job's options, declared once (tests/test_options.py walks every job's)
 
 
-def parser(description: str | None = None) -> argparse.ArgumentParser:
-    """The command line of ``scripts/plan_seeds.py``, built from ``PlanSeedsJob``."""
-    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
-    opt.add_arguments(ap, PlanSeedsJob)
-    return ap
-
-
 def main(argv: list[str] | None = None, *, description: str | None = None) -> int:
     """``scripts/plan_seeds.py``: parse, refuse flags that cannot apply together, run."""
-    ap = parser(description)
+    ap = opt.parser(PlanSeedsJob, description)
     args, given = parse_given(ap, argv)
     refuse_given(ap, given, ("pso_max_iter",), allowed="pso" in args.methods, why="PSO's budget, given without pso in "
                  "--methods")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import sys
@@ -64,16 +63,9 @@ class PlanSuiteJob(CaptureFlags, RunnerFlags):
 OPTIONS = PlanSuiteJob  # the job's options, declared once (tests/test_options.py walks every job's)
 
 
-def parser(description: str | None = None) -> argparse.ArgumentParser:
-    """The command line of ``scripts/plan_suite.py``, built from ``PlanSuiteJob``."""
-    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
-    opt.add_arguments(ap, PlanSuiteJob)
-    return ap
-
-
 def main(argv: list[str] | None = None, *, description: str | None = None) -> int:
     """``scripts/plan_suite.py``: parse and run."""
-    return run(**vars(parser(description).parse_args(argv)))
+    return run(**vars(opt.parser(PlanSuiteJob, description).parse_args(argv)))
 
 
 def run(**options) -> int:

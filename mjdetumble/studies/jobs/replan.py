@@ -8,7 +8,6 @@ robustness job's, with ``replan`` set (``jobs.robustness``).
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json as jsonlib
 import sys
@@ -123,16 +122,9 @@ class ReplanFigureJob:
 OPTIONS = ReplanFigureJob  # the job's options, declared once (tests/test_options.py walks every job's)
 
 
-def parser(description: str | None = None) -> argparse.ArgumentParser:
-    """The command line of ``scripts/replan.py``, built from ``ReplanFigureJob`` (``--closed`` required)."""
-    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
-    opt.add_arguments(ap, ReplanFigureJob)
-    return ap
-
-
 def main(argv: list[str] | None = None, *, description: str | None = None) -> int:
     """``scripts/replan.py``: parse and draw."""
-    ap = parser(description)
+    ap = opt.parser(ReplanFigureJob, description)
     args = ap.parse_args(argv)
     if not args.closed:
         ap.error("the following arguments are required: --closed")

@@ -7,7 +7,6 @@ and the planned omega_s), ``omega_s_<e>pct.png`` per level and ``transverse_frac
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json as jsonlib
 import os
@@ -87,16 +86,9 @@ _RUN_ONLY = ("plan", "error", "trials", "seed", "workers", "scheduler", "coast",
 _REPLAN_ONLY = ("replan_at", "id_window", "sensor_noise")  # options of the closed loop: refused without --replan
 
 
-def parser(description: str | None = None) -> argparse.ArgumentParser:
-    """The command line of ``scripts/robustness.py``, built from ``RobustnessJob``."""
-    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
-    opt.add_arguments(ap, RobustnessJob)
-    return ap
-
-
 def main(argv: list[str] | None = None, *, description: str | None = None) -> int:
     """``scripts/robustness.py``: parse, refuse flags that cannot apply together, run."""
-    ap = parser(description)
+    ap = opt.parser(RobustnessJob, description)
     args, given = parse_given(ap, argv)
     refuse_given(ap, given, _RUN_ONLY, allowed=not args.replot,
                  why="options of a run, given with --replot (it only redraws; runs nothing)")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 from pathlib import Path
 
@@ -42,16 +41,9 @@ class TorqueStudyJob(RestartFlags):
 OPTIONS = TorqueStudyJob  # the job's options, declared once (tests/test_options.py walks every job's)
 
 
-def parser(description: str | None = None) -> argparse.ArgumentParser:
-    """The command line of ``scripts/torque_study.py``, built from ``TorqueStudyJob``."""
-    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
-    opt.add_arguments(ap, TorqueStudyJob)
-    return ap
-
-
 def main(argv: list[str] | None = None, *, description: str | None = None) -> int:
     """``scripts/torque_study.py``: parse and run (a bad case or output is a usage error)."""
-    ap = parser(description)
+    ap = opt.parser(TorqueStudyJob, description)
     args = ap.parse_args(argv)
     try:
         return run(**vars(args))

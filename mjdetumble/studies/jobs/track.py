@@ -155,16 +155,9 @@ OPTIONS = TrackJob  # the job's options, declared once (tests/test_options.py wa
 _RENDER_ONLY = ("camera", "shadows", "size", "fps", "clip_seconds")
 
 
-def parser(description: str | None = None) -> argparse.ArgumentParser:
-    """The command line of ``scripts/track.py``, built from ``TrackJob``."""
-    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
-    opt.add_arguments(ap, TrackJob)
-    return ap
-
-
 def main(argv: list[str] | None = None, *, description: str | None = None) -> int:
     """``scripts/track.py``: parse, refuse flags that cannot apply together, run."""
-    ap = parser(description)
+    ap = opt.parser(TrackJob, description)
     args, given = parse_given(ap, argv)
     rendering = args.render or args.video is not None
     refuse_given(ap, given, _RENDER_ONLY, allowed=rendering, why="render options, given without --render or --video")

@@ -6,7 +6,6 @@ the optional learning stack (Stable-Baselines3 and PyTorch: ``pip install -e '.[
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import sys
 from pathlib import Path
@@ -63,16 +62,9 @@ class TrainJob:
 OPTIONS = TrainJob  # the job's options, declared once (tests/test_options.py walks every job's)
 
 
-def parser(description: str | None = None) -> argparse.ArgumentParser:
-    """The command line of ``scripts/train.py``, built from ``TrainJob``."""
-    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
-    opt.add_arguments(ap, TrainJob)
-    return ap
-
-
 def main(argv: list[str] | None = None, *, description: str | None = None) -> int:
     """``scripts/train.py``: parse, refuse flags that cannot apply together, check the learning stack, run."""
-    ap = parser(description)
+    ap = opt.parser(TrainJob, description)
     args = ap.parse_args(argv)
     if args.eval is not None and args.quick:
         ap.error("--quick is an option of a training run, not of --eval")
