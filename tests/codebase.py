@@ -1,7 +1,8 @@
 """The code base as data: modules, their imports (function-level included), layers' line counts, reachability, circles.
 
 Run ``python tests/codebase.py`` for the tables issue 26 asks for (lines per layer, modules reachable from each
-script); ``tests/test_layers.py`` uses it to refuse import circles.
+script), ``--modules`` for the module table and ``--update-doc`` to rewrite it in docs/architecture.md;
+``tests/test_layers.py`` uses it to refuse import circles and a stale module table.
 """
 
 from __future__ import annotations
@@ -185,8 +186,19 @@ def main() -> None:
     print("\ncircles:", circles() or "none")
 
 
+def update_architecture_doc() -> Path:
+    """Rewrite the module table of docs/architecture.md (between its ``<!-- modules -->`` markers)."""
+    doc = ROOT / "docs" / "architecture.md"
+    head, rest = doc.read_text().split("<!-- modules -->\n", 1)
+    tail = rest.split("<!-- /modules -->", 1)[1]
+    doc.write_text(head + "<!-- modules -->\n" + module_table() + "<!-- /modules -->" + tail)
+    return doc
+
+
 if __name__ == "__main__":
     if "--modules" in sys.argv:
         print(module_table(), end="")
+    elif "--update-doc" in sys.argv:
+        print(f"wrote {update_architecture_doc()}")
     else:
         main()

@@ -103,4 +103,4 @@ def test_the_architecture_doc_lists_every_module():
     """Issue 26: docs/architecture.md lists every module (the table between its markers is generated)."""
     text = (ROOT / "docs/architecture.md").read_text()
     block = text.split("<!-- modules -->\n", 1)[1].split("<!-- /modules -->", 1)[0]
-    assert block == codebase.module_table(), "docs/architecture.md is stale: regenerate with python tests/codebase.py --modules"
+    assert block == codebase.module_table(), "docs/architecture.md is stale: python tests/codebase.py --update-doc"

@@ -14,7 +14,7 @@ import dataclasses
 import math
 import time
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -26,8 +26,6 @@ from mjdetumble.model.params import JOINT_NAMES, Model
 from mjdetumble.model.rotations import quat_to_matrix
 from mjdetumble.planning.cost import FAILED_COST, uniaxial_cost, uniaxial_residual
 from mjdetumble.planning.family import case_family, family_digest, plan_family
-from mjdetumble.planning.limits import enforce
-from mjdetumble.planning.optimizers import OptProblem, OptResult, minimize
 from mjdetumble.planning.plan_file import (
     COST_ATOL,
     COST_RTOL,
@@ -52,6 +50,9 @@ from mjdetumble.planning.trajectory import N_VARS, JointTrajectories
 # (Seconds) the first-order rollout step of planning: the shipped plans' (Case 1 starts agree with a 0.25 s rollout to
 # 2e-5 in J; docs/planning.md); every planner, the re-plans and the scripts default to it
 ROLLOUT_DT = 0.5
+if TYPE_CHECKING:  # the optimizers are loaded when a plan is made, not when one is read and tracked
+    from mjdetumble.planning.optimizers import OptProblem, OptResult
+
 _A67_BOUND = 30.0  # |a_i6|, |a_i7| at most (dimensionless)
 _PF_BOUND = math.pi  # |P_i(1)| at most, rad
 _CASE_TABLES = {"pso": ("particles", "inertia", "c1", "c2")}  # method -> the case file's [pso] keys that are its options
@@ -151,6 +152,8 @@ class PlanProblem:
 
     def optimizer_problem(self, *, seed: int = 0) -> OptProblem:
         """The problem as the optimizers see it: cost, residual (with its coarser steps), box, seed, the case's goal."""
+        from mjdetumble.planning.optimizers import OptProblem
+
         return OptProblem(
             cost=self.cost,
             residual=self.residual,
@@ -253,6 +256,9 @@ def plan(
     start = time.perf_counter()
     r0 = problem.rollouts
     opts = case_options(problem.case, method) | options
+    from mjdetumble.planning.limits import enforce
+    from mjdetumble.planning.optimizers import minimize
+
     res: OptResult = minimize(problem.optimizer_problem(seed=seed), method=method, options=opts, progress=progress)
     res, profile = enforce(problem, res, seed=seed, options=options, progress=progress)
     wall = time.perf_counter() - start

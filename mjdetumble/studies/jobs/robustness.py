@@ -34,7 +34,7 @@ from mjdetumble.studies.jobs.run_checks import (
     staged,
 )
 from mjdetumble.studies.jobs.track import CoastFlags
-from mjdetumble.studies.replan.options import ClosedLoopFlags
+from mjdetumble.studies.replan.flags import ClosedLoopFlags
 from mjdetumble.studies.replan.trial import ClosedLoopTrials
 from mjdetumble.studies.robustness.report import check_result
 from mjdetumble.util import options as opt

@@ -33,7 +33,7 @@ from mjdetumble.studies.jobs.run_checks import (
     refuse_given,
     staged,
 )
-from mjdetumble.studies.replan.options import ClosedLoopFlags
+from mjdetumble.studies.replan.flags import ClosedLoopFlags
 from mjdetumble.studies.tracking.options import MODES, PAPER_COAST_DT, TrackOptions
 from mjdetumble.util import options as opt
 from mjdetumble.util.atomic import atomic_savez, atomic_write_json

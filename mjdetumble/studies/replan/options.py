@@ -7,12 +7,10 @@ import math
 
 from mjdetumble.analytic.identification import RIDGE
 from mjdetumble.control.sensors import NOISE_FREE, SensorNoise
-from mjdetumble.model.cases import CASE_SCHEMA
 from mjdetumble.planning.continuation import REPLAN_GOAL
 from mjdetumble.planning.problem import ROLLOUT_DT
-from mjdetumble.util import options as opt
+from mjdetumble.studies.replan.flags import REPLAN_AT
 
-REPLAN_AT = (20.0,)  # (Seconds) docs/replanning.md, "Choosing the window": 10 s leaves 1e-4 on some 3 % plants, 20 s 1e-5
 _ID_SAMPLE_DT = 0.5  # (Seconds) identification samples: 2 Hz serve as well as 10 Hz (feasibility notes)
 _NOISY_AVERAGE = _ID_SAMPLE_DT  # (Seconds) with noisy sensors every reading is used: each sample averages its interval
 # (Seconds) the continuation's blend: the measured-minus-planned phase at a switch fades out over this long
@@ -116,24 +114,3 @@ def ridge_for(noise: SensorNoise) -> float:
     keys = ("joint_angle", "joint_rate", "gyro_rate", "gyro_bias", "attitude")
     level = max(getattr(noise, k) / getattr(TYPICAL, k) for k in keys)
     return max(RIDGE, _NOISY_RIDGE * level**2)
-
-
-_DURATION_MAX = CASE_SCHEMA.field("duration").high  # s, the case schema's longest maneuver
-_LOOP = "closed loop (issue 19, docs/replanning.md)"
-
-
-@dataclasses.dataclass(frozen=True)
-class ClosedLoopFlags:
-    """The closed loop: identification and re-plans (``replan.ReplanOptions``)."""
-
-    replan: bool = opt.option(False, "identify the plant's inertia (in a sweep: every plant's) from the motion and "
-                              "re-plan the rest of the maneuver on it",
-                          kind="bool", group=_LOOP)
-    replan_at: tuple = opt.option(REPLAN_AT, "re-plan times", unit="s", low=0, low_open=True,
-                                  high=_DURATION_MAX,
-                              why="inside the maneuver", nargs="+", metavar="T", group=_LOOP)
-    id_window: float | None = opt.option(None, "seconds of samples each identification fits (default: all since capture)",
-                                     unit="s", low=0, low_open=True, high=_DURATION_MAX, why="inside the maneuver",
-                                     metavar="S", group=_LOOP)
-    sensor_noise: str | None = opt.option(None, "sensor noise: none (default), typical (control.sensors.TYPICAL) or a factor "
-                                      "on typical", kind="text", metavar="LEVEL", group=_LOOP)
