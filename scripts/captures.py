@@ -24,10 +24,9 @@ from mjdetumble.analytic.initial import initial_state
 from mjdetumble.model.captures import capture_index, draw_captures, write_toml
 from mjdetumble.model.cases import CaseError, packaged_cases
 from mjdetumble.model.params import load_model
-from mjdetumble.studies.jobs.run_checks import InputError, check_replaceable
 from mjdetumble.util import flags
 from mjdetumble.util.atomic import atomic_write_json
-from mjdetumble.util.outputs import run_main, staged_folder
+from mjdetumble.util.outputs import OutputError, OutputFolder, run_main
 
 INDEX = "captures.json"
 PATTERNS = ("capture_*.toml", INDEX)  # what a run writes in --out
@@ -51,8 +50,8 @@ def main(argv: list[str] | None = None) -> int:
     if len(set(args.cases)) != len(args.cases):
         ap.error(f"argument --cases: a case is given more than once: {args.cases}")
     try:
-        check_replaceable("--out", args.out, PATTERNS)
-    except InputError as exc:
+        folder = OutputFolder.checked(args.out, PATTERNS)
+    except OutputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     model = load_model()
@@ -70,10 +69,10 @@ def main(argv: list[str] | None = None) -> int:
     except CaseError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    with staged_folder(args.out) as stage:
+    with folder.staged() as stage:
         for c in captures:
-            write_toml(c, stage / f"{c.name}.toml")
-        atomic_write_json(stage / INDEX, capture_index(captures, seed=args.seed, cases=args.cases))
+            write_toml(c, stage.path / f"{c.name}.toml")
+        atomic_write_json(stage.path / INDEX, capture_index(captures, seed=args.seed, cases=args.cases))
     extra = sum(c.draws - 1 for c in captures)
     per_case = ", ".join(f"{sum(c.case == n for c in captures)} of {n}" for n in args.cases)
     print(f"wrote {len(captures)} captures to {args.out} ({per_case}; {extra} draws refused and drawn again, "

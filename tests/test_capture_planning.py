@@ -192,7 +192,8 @@ def test_the_suite_job_writes_its_records_and_refuses_a_foreign_folder(tmp_path,
     capsys.readouterr()
     assert plan_suite.run(seed=0, n=2, workers=1, out=foreign, quiet=True) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "not a capture suite's" in err and sorted(p.name for p in foreign.iterdir()) == ["notes.txt"]
+    assert err.count("\n") == 1 and "holds files this run does not write (notes.txt)" in err
+    assert sorted(p.name for p in foreign.iterdir()) == ["notes.txt"]
     assert plan_suite.run(seed=0, n=2, cases=("case9",), out=tmp_path / "x", quiet=True) == 2
 
 

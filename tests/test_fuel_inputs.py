@@ -201,7 +201,7 @@ def test_the_job_refuses_bad_options_before_any_work(tmp_path, capsys):
 def test_an_out_folder_with_other_files_is_refused_not_deleted(tmp_path, capsys):
     (tmp_path / "notes.txt").write_text("mine")
     assert fuel_job.run(case=["1"], out=str(tmp_path), quiet=True) == 2
-    assert "holds files a fuel run does not write (notes.txt)" in capsys.readouterr().err
+    assert "holds files this run does not write (notes.txt)" in capsys.readouterr().err
     assert (tmp_path / "notes.txt").read_text() == "mine"
 
 

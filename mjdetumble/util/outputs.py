@@ -5,13 +5,19 @@ the run there, and on success the sibling replaces ``out`` in one rename (the ol
 is moved aside first and removed after). An exception or an interrupt removes the sibling, so an
 interrupted run leaves the old folder whole, or no folder at all.
 
+``OutputFolder`` is the one output folder of a job: checked before any work (writable, no files the
+run does not write, a results file inside or outside it), then written through ``staged()``: the files
+inside go into the staged sibling, the results file outside it is written once the folder is in place.
+
 ``run_main(main)`` runs a script's ``main`` and turns SIGINT / SIGTERM into a one-line message
 and the shell's exit status (130 / 143) instead of a traceback.
 """
 
 from __future__ import annotations
 
+import argparse
 import contextlib
+import dataclasses
 import fnmatch
 import os
 import shutil
@@ -21,9 +27,15 @@ import tempfile
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
+from mjdetumble.util import flags
+from mjdetumble.util.atomic import atomic_write_json
+
 
 def foreign_files(folder: str | Path, patterns: Iterable[str]) -> list[str]:
-    """The entries of ``folder`` a run does not write (sub-folders, names matching none of ``patterns``), sorted.
+    """The entries of ``folder`` a run does not write, sorted.
+
+    Those are files matching none of ``patterns`` and sub-folders matching none of the patterns that end
+    in "/" (``"plans/"``: a sub-folder the run writes).
 
     A run that replaces its folder whole (``staged_folder``) must refuse a folder holding any of
     these: it would delete them.
@@ -32,7 +44,10 @@ def foreign_files(folder: str | Path, patterns: Iterable[str]) -> list[str]:
     if not folder.is_dir():
         return []
     patterns = tuple(patterns)
-    return sorted(p.name for p in folder.iterdir() if p.is_dir() or not any(fnmatch.fnmatch(p.name, g) for g in patterns))
+    files = tuple(g for g in patterns if not g.endswith("/"))
+    dirs = tuple(g[:-1] for g in patterns if g.endswith("/"))
+    return sorted(p.name for p in folder.iterdir()
+                  if not any(fnmatch.fnmatch(p.name, g) for g in (dirs if p.is_dir() else files)))
 
 
 @contextlib.contextmanager
@@ -65,6 +80,123 @@ def staged_folder(out: str | Path) -> Iterator[Path]:
     os.chmod(out, 0o777 & ~_umask())
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
+
+
+class OutputError(ValueError):
+    """An output that cannot be written, or a folder the run would have to delete files of; names the option."""
+
+
+def _checked(option: str, path, kind) -> Path:
+    try:
+        return kind(str(path))
+    except argparse.ArgumentTypeError as exc:
+        raise OutputError(f"{option}: {exc}") from None
+
+
+def inside(path: Path, folder: Path) -> Path | None:
+    """``path`` relative to ``folder`` if it lies inside it, else None."""
+    try:
+        return Path(path).resolve().relative_to(Path(folder).resolve())
+    except ValueError:
+        return None
+
+
+@dataclasses.dataclass(frozen=True)
+class OutputFolder:
+    """A job's output folder, replaced whole by each run, and the files of the run outside it.
+
+    Attributes:
+        path: the folder.
+        files: glob patterns of the names the run writes into it.
+        option: the option that names it, for messages.
+        shared: the folder may hold other files (a docs/figures folder): then the run's files are replaced one by one,
+            each atomically, and nothing else is touched; otherwise the folder is replaced whole.
+    """
+
+    path: Path
+    files: tuple[str, ...]
+    option: str = "--out"
+    shared: bool = False
+
+    @classmethod
+    def checked(cls, path, files, *, option: str = "--out", extra: tuple = (), shared: bool = False) -> OutputFolder:
+        """The folder, checked before any work.
+
+        Args:
+            path: the folder (may not exist yet).
+            files: glob patterns of the names the run writes into it.
+            option: the option naming the folder.
+            extra: (option, path) of the run's other files (a results file, a video): each must be writable; one
+                inside the folder is the run's own there.
+            shared: see the class (no files are refused then).
+
+        Raises:
+            OutputError: a folder that cannot be made or written, a file that cannot be written, or a folder holding
+                entries the run does not write (it replaces the folder whole: they would be deleted).
+        """
+        folder = cls(_checked(option, path, flags.output_dir), tuple(files), option, shared)
+        own = list(folder.files)
+        for name, p in extra:
+            p = _checked(name, p, flags.output_file)
+            rel = inside(p, folder.path)
+            if rel is not None:
+                own.append(rel.parts[0])
+        folder = dataclasses.replace(folder, files=tuple(own))  # a results file inside the folder is the run's own
+        foreign = folder.foreign()
+        if foreign and not shared:
+            shown = ", ".join(foreign[:3]) + (", ..." if len(foreign) > 3 else "")
+            raise OutputError(f"{option}: {folder.path} holds files this run does not write ({shown}); the run replaces "
+                              "the folder whole, so choose a new or empty folder")
+        return folder
+
+    def foreign(self) -> list[str]:
+        """The folder's entries this run does not write (a results file inside may sit in a sub-folder of its own)."""
+        return [n for n in foreign_files(self.path, self.files) if n not in self.files]
+
+    @contextlib.contextmanager
+    def staged(self) -> Iterator[Stage]:
+        """Write the run: the folder staged and renamed into place at the end, then the files outside it.
+
+        An exception or an interrupt leaves the older folder whole and writes nothing outside (``staged_folder``).
+        """
+        stage = Stage(self, None, [])
+        if self.shared and self.foreign():  # others' files: replace the run's own, one by one
+            self.path.mkdir(parents=True, exist_ok=True)
+            stage.path = self.path
+            yield stage
+            for write in stage.deferred:
+                write()
+            return
+        with staged_folder(self.path) as tmp:
+            stage.path = tmp
+            yield stage
+        for write in stage.deferred:
+            write()
+
+
+@dataclasses.dataclass
+class Stage:
+    """A run being written (``OutputFolder.staged``): ``path`` is the staged folder."""
+
+    folder: OutputFolder
+    path: Path | None
+    deferred: list
+
+    def where(self, final: Path) -> Path:
+        """Where to write ``final`` now: its place in the staged folder, or itself if it lies outside the folder."""
+        rel = inside(final, self.folder.path)
+        return Path(final) if rel is None else self.path / rel
+
+    def final(self, staged: Path) -> Path:
+        """The final path of a file written into the staged folder."""
+        return self.folder.path / Path(staged).relative_to(self.path)
+
+    def write_json(self, final: Path, data) -> Path:
+        """A JSON file at ``final``: into the staged folder now, or (outside it) once the folder is in place."""
+        if inside(final, self.folder.path) is None:
+            self.deferred.append(lambda: atomic_write_json(Path(final), data))
+            return Path(final)
+        return atomic_write_json(self.where(final), data)
 
 
 def _umask() -> int:

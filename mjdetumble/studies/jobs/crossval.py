@@ -13,10 +13,10 @@ from mjdetumble.model.params import load_model
 from mjdetumble.sim.mjcf import TIMESTEP
 from mjdetumble.studies.crossval import crossval_report, plot_report
 from mjdetumble.studies.jobs.options import CaseFlags
-from mjdetumble.studies.jobs.run_checks import InputError, foreign_files, inside, parse_given, refuse_given, staged
+from mjdetumble.studies.jobs.run_checks import InputError, parse_given, refuse_given
 from mjdetumble.util import options as opt
 from mjdetumble.util.atomic import atomic_write_json
-from mjdetumble.util.outputs import staged_folder
+from mjdetumble.util.outputs import OutputFolder
 from mjdetumble.util.timing import whole_steps
 
 SECONDS_MAX = 3600.0  # (Seconds) the case schema's longest maneuver
@@ -76,36 +76,30 @@ def check_options(o: CrossvalJob) -> None:
         whole_steps(o.open_loop_seconds, o.dt, "--open-loop-seconds", step_name="--dt", error=InputError)
 
 
-def _outputs(json, out, no_figure: bool) -> tuple[Path, Path]:
+def _outputs(json, out, no_figure: bool) -> tuple[Path, OutputFolder | None]:
     """The report path and the figure's folder, checked before any work.
 
+    A figure folder holding nothing but this run's files (``crossval.png``, the report) is staged and replaced whole;
+    a shared one (``docs/figures``) only gets its ``crossval.png`` (and the report, if inside) replaced.
+
     Raises:
-        InputError: a folder where a file is expected (or the reverse), or a parent that cannot be created.
+        OutputError: a folder where a file is expected (or the reverse), or a parent that cannot be created.
     """
-    return Path(json), Path(out)  # checked by their options (an output file, a folder that can be written)
+    folder = None if no_figure else OutputFolder.checked(out, ("crossval.png",), extra=(("--json", json),), shared=True)
+    return Path(json), folder
 
 
-def _write(report: dict, series: dict, json_path: Path, out_dir: Path, no_figure: bool) -> None:
-    """Write the report and the figure, each atomically.
-
-    A figure folder holding nothing but this run's files (``crossval.png``, the report) is staged and
-    replaced whole; a shared one (``docs/figures``) only gets its ``crossval.png`` replaced.
-    """
-    if no_figure:
-        atomic_write_json(json_path, report)
-    elif foreign_files(out_dir, ("crossval.png", json_path.name)):
-        plot_report(report, series, out_dir / "crossval.png")
+def _write(report: dict, series: dict, json_path: Path, folder: OutputFolder | None) -> None:
+    """Write the report and the figure, each atomically (``_outputs``)."""
+    if folder is None:
         atomic_write_json(json_path, report)
     else:
-        with staged_folder(out_dir) as stage:
-            if inside(json_path, out_dir) is not None:
-                atomic_write_json(staged(json_path, out_dir, stage), report)
-            plot_report(report, series, stage / "crossval.png")
-        if inside(json_path, out_dir) is None:
-            atomic_write_json(json_path, report)
+        with folder.staged() as stage:
+            plot_report(report, series, stage.path / "crossval.png")
+            stage.write_json(json_path, report)
     print(f"wrote {json_path}")
-    if not no_figure:
-        print(f"wrote {out_dir / 'crossval.png'}")
+    if folder is not None:
+        print(f"wrote {folder.path / 'crossval.png'}")
 
 
 def run(**options) -> int:
@@ -122,7 +116,7 @@ def run(**options) -> int:
     try:
         o = opt.from_kwargs(CrossvalJob, options)
         check_options(o)
-        json_path, out_dir = _outputs(o.json, o.out, o.no_figure)
+        json_path, folder = _outputs(o.json, o.out, o.no_figure)
         the_case = case_for(o.case, o.case_file)
     except (CaseError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -140,7 +134,7 @@ def run(**options) -> int:
     )
     report["wall_s"] = time.perf_counter() - t0
     report["command"] = command(o)
-    _write(report, series, json_path, out_dir, o.no_figure)
+    _write(report, series, json_path, folder)
     print_verdicts(report)
     return 0 if report["all_passed"] else 1
 

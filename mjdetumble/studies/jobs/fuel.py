@@ -13,11 +13,9 @@ or none. A ``json`` outside ``out`` is written (atomically) after the folder.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import math
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Callable, Sequence
@@ -29,10 +27,9 @@ from mjdetumble.planning.problem import resolve_plan
 from mjdetumble.studies import figures
 from mjdetumble.studies import fuel as F
 from mjdetumble.studies.fuel.schema import field, flag_type
-from mjdetumble.util import flags
 from mjdetumble.util import options as opt
-from mjdetumble.util.atomic import atomic_savez, atomic_write_json, atomic_write_text
-from mjdetumble.util.outputs import foreign_files, staged_folder
+from mjdetumble.util.atomic import atomic_savez, atomic_write_text
+from mjdetumble.util.outputs import OutputFolder
 
 _OWN_FILES = ("fuel.json", "fuel_table.txt", "fuel_history.npz")  # with fuel_*.png: what a run writes into ``out``
 
@@ -104,15 +101,7 @@ def option_conflicts(*, case, plan, routes: str) -> list[str]:
     return out
 
 
-def _foreign_files(out: Path, json_path: Path) -> list[str]:
-    """Names in an existing ``out`` that a fuel run does not write (the run would delete them)."""
-    own = [*_OWN_FILES, "fuel_*.png"]
-    if _inside(json_path, out):
-        own.append(json_path.resolve().relative_to(out.resolve()).parts[0])
-    return [n for n in foreign_files(out, own) if n not in own]  # a --json inside out may sit in a sub-folder
-
-
-def check_outputs(out, json) -> tuple[Path, Path]:
+def check_outputs(out, json) -> tuple[OutputFolder, Path]:
     """The output folder and results file, checked writable before any work (``util.flags`` rules).
 
     The run replaces ``out`` whole (``util.outputs.staged_folder``), so a folder holding files a
@@ -123,26 +112,16 @@ def check_outputs(out, json) -> tuple[Path, Path]:
         json: the results file, or None for ``out``/fuel.json.
 
     Returns:
-        (out, json) as paths.
+        (the output folder, the results file).
 
     Raises:
         ValueError: naming the option and the reason.
     """
-    for flag, value, kind in (("--out", out, flags.output_dir), ("--json", json, flags.output_file)):
-        try:
-            if value is not None:
-                kind(str(value))
-        except argparse.ArgumentTypeError as exc:
-            raise ValueError(f"{flag}: {exc}") from None
     out, json_path = Path(out), (Path(json) if json is not None else Path(out) / "fuel.json")
     if json_path.resolve() == out.resolve() or out.resolve().is_relative_to(json_path.resolve()):
         raise ValueError(f"--json {json_path} is the --out folder or contains it")
-    foreign = _foreign_files(out, json_path) if out.is_dir() else []
-    if foreign:
-        shown = ", ".join(foreign[:3]) + (", ..." if len(foreign) > 3 else "")
-        raise ValueError(f"--out {out} holds files a fuel run does not write ({shown}); the run replaces the folder "
-                         "whole: choose a new or empty folder")
-    return out, json_path
+    folder = OutputFolder.checked(out, (*_OWN_FILES, "fuel_*.png"), extra=(("--json", json_path),))
+    return folder, json_path
 
 
 def _progress(case_name: str, quiet: bool) -> Callable[[str, dict], None]:
@@ -194,25 +173,6 @@ def _study_all(cases: list[Case], *, model: Model, config: F.FuelConfig, plan, r
             print(f"  note: {cf.note}", flush=True)
         results.append(cf)
     return results
-
-
-def _inside(path: Path, folder: Path) -> bool:
-    return path.resolve().is_relative_to(folder.resolve())
-
-
-def _open_outputs(out: Path, json_path: Path) -> tuple[contextlib.ExitStack, Path]:
-    """Probe a results file outside ``out``, then enter the staged output folder: (the stack to close, the folder).
-
-    Raises:
-        OSError: a folder or file that cannot be created (before any work; nothing is left entered).
-    """
-    if not _inside(json_path, out):
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=json_path.parent):
-            pass
-    stack = contextlib.ExitStack()
-    folder = stack.enter_context(staged_folder(out))
-    return stack, folder
 
 
 def _inputs(case, plan, thrusters, max_torque, threshold, routes, maneuver, out, json):
@@ -306,29 +266,21 @@ def run(**options) -> int:
     except (CaseError, PlanError, F.FuelConfigError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    try:
-        stack, folder = _open_outputs(out, json_path)
-    except OSError as exc:
-        print(f"error: cannot write the outputs: {exc}", file=sys.stderr)
-        return 2
     _print_thrusters(config)
     wall0 = time.perf_counter()
     try:
-        with stack:
+        with out.staged() as stage:
             results = _study_all(cases, model=model, config=config, plan=the_plan, routes=route_list, maneuver=maneuver,
                                  quiet=quiet)
             summary = F.summary_text(results, config)
             print(summary)
-            names = _write(results, summary, folder=folder)
+            names = _write(results, summary, folder=stage.path)
             total = time.perf_counter() - wall0
             doc = F.document(results, model=model, config=config, maneuver=maneuver, routes=route_list, wall_s=total)
-            if _inside(json_path, out):
-                atomic_write_json(folder / json_path.resolve().relative_to(out.resolve()), doc)
+            stage.write_json(json_path, doc)
     except (PlanError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    if not _inside(json_path, out):
-        atomic_write_json(json_path, doc)
     print(f"wall {total:.1f} s")
-    print("wrote " + ", ".join(str(p) for p in [json_path] + [out / n for n in names]))
+    print("wrote " + ", ".join(str(p) for p in [json_path] + [out.path / n for n in names]))
     return 0

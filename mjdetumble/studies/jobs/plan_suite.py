@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 import sys
 from pathlib import Path
 
@@ -19,28 +18,15 @@ from mjdetumble.studies.robustness.draws import RobustnessError
 from mjdetumble.studies.robustness.runner import Runner
 from mjdetumble.util import options as opt
 from mjdetumble.util.atomic import atomic_write_json
-from mjdetumble.util.outputs import staged_folder
+from mjdetumble.util.outputs import OutputFolder
 
 RESULT = "suite.json"
+_FILES = (RESULT, "suite.png", "captures/", "plans/", "track/")  # what a suite writes into its folder
 
 
 def default_out(seed: int) -> Path:
     """The default output folder: out/capture_suite/s<seed>."""
     return Path("out") / "capture_suite" / f"s{seed}"
-
-
-def _check_out(out: Path) -> None:
-    """The folder must be new, empty, or a previous suite's (it is replaced whole)."""
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out: {out} exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()):
-        try:
-            ok = json.loads((out / RESULT).read_text()).get("format") == SUITE_FORMAT
-        except (OSError, ValueError):
-            ok = False
-        if not ok:
-            raise InputError(f"--out: {out} holds files that are not a capture suite's (no {RESULT}); it would be "
-                             "replaced whole: choose another folder")
 
 
 N_MAX = 10_000  # [choice] captures: at a median of 6-12 s and a p95 of 55 s per plan, a week on two cores
@@ -85,8 +71,8 @@ def run(**options) -> int:
         if o.workers and o.scheduler:
             raise InputError("--workers: given with --scheduler (the cluster's workers run the trials)")
         out, workers, scheduler = o.out, o.workers, o.scheduler
-        out = Path(out) if out is not None else default_out(seed)
-        _check_out(out)
+        folder = OutputFolder.checked(out if out is not None else default_out(seed), _FILES)
+        out = folder.path
         runner = Runner(workers=workers, scheduler=scheduler)
     except (ValueError, RobustnessError) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -95,7 +81,8 @@ def run(**options) -> int:
     model = load_model()
     options = CaptureOptions(budget_s=budget)
     try:
-        with staged_folder(out) as stage, runner:
+        with folder.staged() as staged, runner:
+            stage = staged.path
             echo(f"capture suite: seed {seed}, {n} captures of {', '.join(cases)}, on {runner.description}")
             res = run_suite(stage, seed=seed, n=n, cases=cases, track=track, runner=runner, options=options,
                             accept=lambda case: initial_state(model, case), echo=echo)

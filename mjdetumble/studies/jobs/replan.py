@@ -22,13 +22,12 @@ from mjdetumble.model.params import load_model
 from mjdetumble.planning.plan_file import PlanError
 from mjdetumble.planning.problem import resolve_plan
 from mjdetumble.studies import tracking
-from mjdetumble.studies.jobs.run_checks import check_replaceable, inside, staged
 from mjdetumble.studies.replan.figures import open_vs_closed
 from mjdetumble.studies.replan.options import ReplanOptions
 from mjdetumble.studies.replan.trial import plan_family, run_trial
 from mjdetumble.util import options as opt
-from mjdetumble.util.atomic import atomic_savez, atomic_write_json
-from mjdetumble.util.outputs import staged_folder
+from mjdetumble.util.atomic import atomic_savez
+from mjdetumble.util.outputs import OutputFolder
 
 
 def _case_and_plan(case, case_file, plan):
@@ -82,9 +81,8 @@ def track(*, case, case_file, plan, out, json, coast, coast_dt, inertia_error: f
         track_opts = tracking.TrackOptions(control_dt=control_dt, lock_control_dt=lock_control_dt, coast=coast,
                                            coast_dt=coast_dt, hold=hold, stop_time=until)
         track_opts.validate()
-        out_dir = Path(out) if out else Path("out") / f"{the_case.name}_replan"
-        mine = [Path(json).name] if json and inside(Path(json), out_dir) is not None else []
-        check_replaceable("--out", out_dir, ("metrics.json", "history.npz", *mine))
+        folder = OutputFolder.checked(out if out else Path("out") / f"{the_case.name}_replan", ("metrics.json", "history.npz"),
+                                      extra=(("--json", json),) if json else ())
     except (CaseError, PlanError, tracking.TrackingError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -98,13 +96,11 @@ def track(*, case, case_file, plan, out, json, coast, coast_dt, inertia_error: f
         return 1
     hist = rec.pop("history")
     rec.update(case=the_case.name, plan=str(path), replan=options.to_json(), tf_s=the_case.duration)
-    metrics = Path(json) if json else out_dir / "metrics.json"
-    with staged_folder(out_dir) as stage:  # replaced whole: an interrupted run leaves the older folder, or none
-        atomic_savez(stage / "history.npz", t=np.asarray(hist["t"]), omega_world=np.asarray(hist["omega_world"]))
-        if inside(metrics, out_dir) is not None:
-            atomic_write_json(staged(metrics, out_dir, stage), rec)
-    if inside(metrics, out_dir) is None:
-        atomic_write_json(metrics, rec)
+    metrics = Path(json) if json else folder.path / "metrics.json"
+    with folder.staged() as stage:  # replaced whole: an interrupted run leaves the older folder, or none
+        atomic_savez(stage.path / "history.npz", t=np.asarray(hist["t"]), omega_world=np.asarray(hist["omega_world"]))
+        stage.write_json(metrics, rec)
+    out_dir = folder.path
     _print_record(rec)
     print(f"wrote {metrics}, {out_dir / 'history.npz'}")
     return 0

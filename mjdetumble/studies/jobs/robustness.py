@@ -25,21 +25,16 @@ from mjdetumble.studies import tracking
 from mjdetumble.studies.jobs.options import CaseFlags, RunnerFlags
 from mjdetumble.studies.jobs.run_checks import (
     below_one,
-    check_dir,
-    check_file,
-    check_replaceable,
-    inside,
     parse_given,
     refuse_given,
-    staged,
 )
 from mjdetumble.studies.jobs.track import CoastFlags
 from mjdetumble.studies.replan.flags import ClosedLoopFlags
 from mjdetumble.studies.replan.trial import ClosedLoopTrials
 from mjdetumble.studies.robustness.report import check_result
 from mjdetumble.util import options as opt
-from mjdetumble.util.atomic import atomic_savez, atomic_write_json
-from mjdetumble.util.outputs import staged_folder
+from mjdetumble.util.atomic import atomic_savez
+from mjdetumble.util.outputs import OutputFolder
 
 TRIALS_MAX = 10_000  # [choice] two levels of 10,000 trials at about 15 s each: two days on two cores
 _HISTORIES = "histories.npz"
@@ -151,18 +146,16 @@ def run(**options) -> int:
     return 0
 
 
-def _outputs(case: Case, out, json, *, closed: bool = False) -> tuple[Path, Path]:
+def _outputs(case: Case, out, json, *, closed: bool = False) -> tuple[OutputFolder, Path]:
     """The output folder and the result file, checked before any work (``closed``: a closed-loop sweep's).
 
     Raises:
         InputError: a folder where a file is expected (or the reverse), a parent that cannot be created, or a folder
             holding other files (the sweep replaces it whole).
     """
-    out_dir = check_dir("--out", out if out else default_out(case.name + ("_replan" if closed else "")))
-    json_path = check_file("--json", json if json else out_dir / _RESULT)
-    files = _CLOSED_FILES if closed else _FILES
-    check_replaceable("--out", out_dir, (*files, *([json_path.name] if inside(json_path, out_dir) else [])))
-    return out_dir, json_path
+    folder = OutputFolder.checked(out if out else default_out(case.name + ("_replan" if closed else "")),
+                                  _CLOSED_FILES if closed else _FILES, extra=(("--json", json),) if json else ())
+    return folder, Path(json) if json else folder.path / _RESULT
 
 
 @dataclasses.dataclass(frozen=True)
@@ -238,7 +231,7 @@ class _ProgressBars:
             b.close()
 
 
-def _write(job: _Job, sw: R.Sweep, out_dir: Path, json_path: Path, *, t_end: float, t0: float) -> None:
+def _write(job: _Job, sw: R.Sweep, folder: OutputFolder, json_path: Path, *, t_end: float, t0: float) -> None:
     """Write the result, the histories and the figures (the folder staged whole); print the table and what was written.
 
     A closed-loop sweep writes the result and ``open_vs_closed.png`` (its trials keep no histories).
@@ -249,18 +242,16 @@ def _write(job: _Job, sw: R.Sweep, out_dir: Path, json_path: Path, *, t_end: flo
     res["wall_total_s"] = time.perf_counter() - t0
     res["load_average"] = list(os.getloadavg())
     arrays = {"planned_t": job.setup.reference.t, "planned_omega_s": job.setup.reference.omega_s, **sw.arrays()}
-    with staged_folder(out_dir) as stage:
+    out_dir = folder.path
+    with folder.staged() as stage:
         if job.replan is None:
-            figs = [out_dir / f.relative_to(stage) for f in R.result_figures(res, arrays, stage)]
-            atomic_savez(stage / _HISTORIES, **arrays)
+            figs = [stage.final(f) for f in R.result_figures(res, arrays, stage.path)]
+            atomic_savez(stage.path / _HISTORIES, **arrays)
         else:
             from mjdetumble.studies.replan.figures import open_vs_closed
 
-            figs = [out_dir / open_vs_closed([(res, None)], stage / "open_vs_closed.png").relative_to(stage)]
-        if inside(json_path, out_dir) is not None:
-            atomic_write_json(staged(json_path, out_dir, stage), res)
-    if inside(json_path, out_dir) is None:
-        atomic_write_json(json_path, res)
+            figs = [stage.final(open_vs_closed([(res, None)], stage.path / "open_vs_closed.png"))]
+        stage.write_json(json_path, res)
     (R.print_summary if job.replan is None else _print_closed_summary)(res)
     print(f"wall {res['wall_total_s']:.1f} s on {sw.meta['runner']} (trials {sw.meta['wall_trials_s']:.1f} s); "
           f"load average {', '.join(f'{x:.2f}' for x in res['load_average'])}")

@@ -1,4 +1,6 @@
-"""Checks shared by the track, crossval and robustness jobs: values, outputs before any work, flags given together.
+"""Checks shared by the jobs: values, output paths before any work, flags given together.
+
+Output folders are ``util.outputs.OutputFolder`` (writability, files the run does not write, staging).
 
 The jobs' ``run(**options)`` functions are also called directly from Python (``reproduce``), so the
 checks that must hold for every call live here and raise ``InputError`` (a ``ValueError``); they
@@ -14,7 +16,6 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 from mjdetumble.util import flags
-from mjdetumble.util.outputs import foreign_files
 
 _UNSET = object()  # a flag the command line did not give
 
@@ -79,38 +80,6 @@ def check_file(option: str, path: str | Path) -> Path:
         InputError: naming the option.
     """
     return check_value(option, path, flags.output_file)
-
-
-def check_replaceable(option: str, folder: Path, patterns: Iterable[str]) -> None:
-    """Refuse to replace a folder holding anything the run does not write (the run replaces its folder whole).
-
-    Args:
-        option: the option's name for the message (``--out``).
-        folder: the output folder (may not exist yet).
-        patterns: glob patterns of the file names the run writes there.
-
-    Raises:
-        InputError: the folder holds other entries (a sub-folder, a file of another kind).
-    """
-    foreign = foreign_files(folder, patterns)
-    if foreign:
-        shown = ", ".join(foreign[:3]) + (", ..." if len(foreign) > 3 else "")
-        raise InputError(f"{option}: {folder} holds files this run does not write ({shown}); the run replaces the folder "
-                         "whole, so choose a new or empty folder")
-
-
-def inside(path: Path, folder: Path) -> Path | None:
-    """``path`` relative to ``folder`` if it lies inside it, else None."""
-    try:
-        return path.resolve().relative_to(folder.resolve())
-    except ValueError:
-        return None
-
-
-def staged(path: Path, folder: Path, stage: Path) -> Path:
-    """Where to write ``path`` while ``folder`` is staged in ``stage``: inside the stage if it belongs to the folder."""
-    rel = inside(path, folder)
-    return path if rel is None else stage / rel
 
 
 def parse_given(parser: argparse.ArgumentParser, argv: list[str] | None) -> tuple[argparse.Namespace, set[str]]:

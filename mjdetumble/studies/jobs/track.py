@@ -25,19 +25,14 @@ from mjdetumble.studies.jobs.options import DURATION, CaseFlags
 from mjdetumble.studies.jobs.run_checks import (
     InputError,
     below_one,
-    check_dir,
-    check_file,
-    check_replaceable,
-    inside,
     parse_given,
     refuse_given,
-    staged,
 )
 from mjdetumble.studies.replan.flags import ClosedLoopFlags
 from mjdetumble.studies.tracking.options import MODES, PAPER_COAST_DT, TrackOptions
 from mjdetumble.util import options as opt
-from mjdetumble.util.atomic import atomic_savez, atomic_write_json
-from mjdetumble.util.outputs import staged_folder
+from mjdetumble.util.atomic import atomic_savez
+from mjdetumble.util.outputs import OutputFolder
 
 _PAPER_ERROR_DEG_S = 5e-6  # (deg/s) paper section 4.1: tracked vs planned base rate
 _TRANSVERSE_TARGET = 1e-3  # transverse fraction at the end (issue 5; printed as "1e-3")
@@ -190,7 +185,7 @@ class _Job:
 class _Paths:
     """Where a run writes: its folder (staged whole), the metrics file and the video (in it or elsewhere)."""
 
-    out: Path
+    out: OutputFolder
     metrics: Path
     video: Path
 
@@ -202,12 +197,11 @@ def _paths(case: Case, out, json, video, render: bool) -> _Paths:
         InputError: a folder where a file is expected (or the reverse), a parent that cannot be created, or a folder
             holding other files (the run replaces it whole).
     """
-    out_dir = check_dir("--out", out or Path("out") / case.name)
-    paths = _Paths(out_dir, check_file("--json", json or out_dir / "metrics.json"),
-                   (check_file("--video", video) if video is not None else out_dir / "track.mp4"))
-    mine = [p.name for p in (paths.metrics, paths.video) if inside(p, out_dir) is not None]
-    check_replaceable("--out", out_dir, (*_FILES, *mine))
-    return paths
+    extra = (("--json", json),) if json is not None else ()
+    extra += (("--video", video),) if video is not None else ()
+    folder = OutputFolder.checked(out or Path("out") / case.name, _FILES, extra=extra)
+    return _Paths(folder, Path(json) if json else folder.path / "metrics.json",
+                  Path(video) if video is not None else folder.path / "track.mp4")
 
 
 def _check_render(job: _Job, camera: str) -> None:
@@ -324,15 +318,11 @@ def _simulate_and_write(o: dict, job: _Job, paths: _Paths, *, quiet: bool) -> tu
         PlantWarning: the simulation became unstable (nothing written; an older folder stays whole).
     """
     t0 = time.perf_counter()
-    with staged_folder(paths.out) as stage:
-        result, still = _simulate(o, job, video_path=staged(paths.video, paths.out, stage), progress=_progress_printer(quiet))
-        figs = _write(o, job, result, still, folder=stage, video_path=paths.video, t0=t0)
-        if inside(paths.metrics, paths.out) is not None:
-            atomic_write_json(staged(paths.metrics, paths.out, stage), result.metrics)
-    if inside(paths.metrics, paths.out) is None:
-        atomic_write_json(paths.metrics, result.metrics)
-    figs = [paths.out / f.relative_to(stage) for f in figs]
-    return result.metrics, [paths.metrics, paths.out / "history.npz", *figs] + ([paths.video] if o["render"] else [])
+    with paths.out.staged() as stage:
+        result, still = _simulate(o, job, video_path=stage.where(paths.video), progress=_progress_printer(quiet))
+        figs = [stage.final(f) for f in _write(o, job, result, still, folder=stage.path, video_path=paths.video, t0=t0)]
+        stage.write_json(paths.metrics, result.metrics)
+    return result.metrics, [paths.metrics, paths.out.path / "history.npz", *figs] + ([paths.video] if o["render"] else [])
 
 
 def _verdict(value: float, limit: float) -> str:

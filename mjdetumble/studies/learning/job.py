@@ -22,9 +22,10 @@ from mjdetumble.studies.learning.figure import learning_curve
 from mjdetumble.studies.learning.plants import plant_models
 from mjdetumble.studies.learning.train import TrainConfig, train
 from mjdetumble.util.atomic import atomic_write_json
-from mjdetumble.util.outputs import staged_folder
+from mjdetumble.util.outputs import OutputFolder
 
 QUICK = {"steps": 300_000, "episodes": 3, "eval_every": 75_000}
+_FILES = ("policy.zip", "policy.json", "train.json", "learning_curve.png")  # what a training run writes into its folder
 HELD_OUT_SEED = 0  # the held-out plants: scripts/robustness.py --seed 0, trials 0..K-1
 
 
@@ -155,8 +156,11 @@ def run(o: dict) -> int:
     if eval is not None:
         return _reevaluate(Path(eval), episodes=episodes, inertia_error=inertia_error or None, json_path=json, video=video)
     cfg = _config(o)
-    out = Path(out) if out else Path("out/learning") / f"{cfg.algo}_{cfg.mode}"
-    with staged_folder(out) as tmp:
+    folder = OutputFolder.checked(out if out else Path("out/learning") / f"{cfg.algo}_{cfg.mode}", _FILES,
+                                  extra=(("--json", json),) if json else ())
+    out = folder.path
+    with folder.staged() as stage:
+        tmp = stage.path
         model, scaler, curve, wall = train(cfg, progress=not quiet)
         meta = {"algo": cfg.algo, "mode": cfg.mode, "env_options": cfg.env_options, "inertia_error": cfg.inertia_error,
                 "env_steps": int(model.num_timesteps), "wall_s": wall, "config": {**vars(cfg), "net": list(cfg.net)}}
