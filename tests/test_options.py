@@ -94,3 +94,31 @@ def test_unknown_options_are_a_type_error():
 def test_a_budget_refusal_names_the_estimate():
     with pytest.raises(opt.OptionError, match=r"about 3e\+07 plant steps, more than the budget of 2e\+07"):
         opt.within_budget("--coast", 3e7, 2e7, unit="plant steps", why="about 30 minutes here")
+
+
+def test_an_open_upper_bound_is_refused_by_the_parser_and_the_check():
+    spec = opt.Spec(help="x", kind="float", low=0, low_open=True, high=90, high_open=True, why="a reason")
+    assert opt.check("x", spec, 89.9) == 89.9
+    with pytest.raises(opt.OptionError, match=r"--x: must be < 90, got 90 \(a reason\)"):
+        opt.check("x", spec, 90)
+    from mjdetumble.studies.jobs.plan import PlanJob
+
+    with pytest.raises(SystemExit):
+        opt.parser(PlanJob).parse_args(["--range-deg", "90"])
+
+
+def test_none_is_a_value_only_where_declared():
+    from mjdetumble.studies.jobs.track import TrackJob
+
+    assert opt.from_kwargs(TrackJob, {"coast_dt": None}).coast_dt is None  # the plant's own timestep
+    with pytest.raises(opt.OptionError, match="--coast: must be a number"):
+        opt.from_kwargs(TrackJob, {"coast": None})
+
+
+def test_the_command_line_of_options_parses_back():
+    from mjdetumble.studies.jobs.fuel import FuelJob
+
+    o = opt.from_kwargs(FuelJob, {"case": ("1", "2"), "maneuver": "planned"})
+    args = opt.command_line("scripts/fuel.py", o).split()[2:]
+    assert opt.from_kwargs(FuelJob, vars(opt.parser(FuelJob).parse_args(args))) == opt.from_kwargs(FuelJob, vars(
+        opt.parser(FuelJob).parse_args(["--case", "1", "--case", "2", "--maneuver", "planned"])))

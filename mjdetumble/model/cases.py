@@ -270,7 +270,7 @@ def case_digest(case: Case) -> str:
 
     Descriptions, guesses, reference values and solver settings do not enter it, nor do the actuator limits
     (a plan records its peak torque, checked against the limit of the run) or the trajectory settings (a
-    plan records its family, checked by ``planning.plan_file.load_plan``).
+    plan records its family, checked by ``planning.problem.load_plan``).
     """
     physical = {
         "duration": case.duration,

@@ -6,7 +6,7 @@ finite numbers, fixed lengths), then the rules across fields: the decision table
 the selected joints are 8 distinct joints, and the rollout step resolves the maneuver
 (``ROLLOUT_MIN_STEPS``). ``planning.plan_file`` runs it on every plan it reads and on every plan
 it writes, so a plan whose cost or state is not finite is never written. What needs the case and
-the model (the decision box, the recorded cost re-evaluated) is checked by ``plan_file.load_plan``.
+the model (the decision box, the recorded cost re-evaluated) is checked by ``planning.problem.load_plan``.
 """
 
 from __future__ import annotations

@@ -23,8 +23,9 @@ def _number(text: str, kind):
     return x
 
 
-def number(*, low: float | None = None, high: float | None = None, low_open: bool = False, integer: bool = False):
-    """An argparse type: a finite number (an integer if ``integer``) in [low, high] (low exclusive if ``low_open``).
+def number(*, low: float | None = None, high: float | None = None, low_open: bool = False, high_open: bool = False,
+           integer: bool = False):
+    """An argparse type: a finite number (an integer if ``integer``) in [low, high] (exclusive where ``*_open``).
 
     Example: ``ap.add_argument("--dt", type=number(low=0, low_open=True))``.
     """
@@ -34,8 +35,8 @@ def number(*, low: float | None = None, high: float | None = None, low_open: boo
         x = _number(text, kind)
         if low is not None and (x <= low if low_open else x < low):
             raise argparse.ArgumentTypeError(f"must be {'>' if low_open else '>='} {low:g}, got {text}")
-        if high is not None and x > high:
-            raise argparse.ArgumentTypeError(f"must be <= {high:g}, got {text}")
+        if high is not None and (x >= high if high_open else x > high):
+            raise argparse.ArgumentTypeError(f"must be {'<' if high_open else '<='} {high:g}, got {text}")
         return x
 
     parse.__name__ = "integer" if integer else "number"  # argparse names the type in its messages

@@ -64,6 +64,7 @@ class Spec:
     exclusive: str | None = None
     parse: Callable[[str], object] | None = None
     cli: bool = True
+    none_ok: bool = False
 
     def range_text(self) -> str:
         """The bounds as people read them: ``[0, 3600]``, ``> 0``, or ""."""
@@ -96,6 +97,7 @@ def option(default, help: str, **spec) -> dataclasses.Field:
         exclusive: the name of a mutually exclusive group.
         parse: an argparse type of its own (e.g. "WxH"), used for the check too.
         cli: False: a keyword of ``run`` only (not a flag).
+        none_ok: None is a value too (from Python), though the default is not None.
     """
     s = Spec(help=help, **spec)
     if s.kind not in KINDS:
@@ -123,7 +125,7 @@ def _with_reason(parse: Callable[[str], object], why: str) -> Callable[[str], ob
         try:
             return parse(text)
         except argparse.ArgumentTypeError as exc:
-            if "must be <=" in str(exc):  # the upper bounds carry reasons; the lower ones say what the value is
+            if "must be <" in str(exc):  # the upper bounds carry reasons; the lower ones say what the value is
                 raise argparse.ArgumentTypeError(f"{exc} ({why})") from None
             raise
 
@@ -136,8 +138,8 @@ def argtype(spec: Spec) -> Callable[[str], object] | None:
     if spec.parse is not None:
         return _with_reason(spec.parse, spec.why)
     if spec.kind in ("float", "int"):
-        return _with_reason(flags.number(low=spec.low, high=spec.high, low_open=spec.low_open, integer=spec.kind == "int"),
-                            spec.why)
+        return _with_reason(flags.number(low=spec.low, high=spec.high, low_open=spec.low_open, high_open=spec.high_open,
+                                         integer=spec.kind == "int"), spec.why)
     return {"seed": flags.seed, "in_file": flags.input_file, "out_file": flags.output_file, "out_dir": flags.output_dir,
             "text": str}.get(spec.kind)
 
@@ -210,7 +212,7 @@ def check(name: str, spec: Spec, value, default=None):
         OptionError: naming the flag and the rule.
     """
     flag = flag_of(name, spec)
-    if value is None and default is None:
+    if value is None and (default is None or spec.none_ok):
         return None
     if spec.nargs in ("+", "*", "append"):
         if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
@@ -282,6 +284,9 @@ def command_line(script: str, options) -> str:
             continue
         if spec.kind == "bool":
             args += [flag_of(f.name, spec)] if value else []
+        elif value is not None and spec.nargs == "append":
+            for v in value:
+                args += [flag_of(f.name, spec), _shown(v)]
         elif value is not None:
             args += [flag_of(f.name, spec), _shown(value)]
     return " ".join(args)

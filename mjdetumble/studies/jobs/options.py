@@ -4,7 +4,7 @@ A job's options are one frozen dataclass composed of groups (``TrackJob`` in ``j
 the check of ``run(**kw)`` and the docs table (docs/inputs.md) come from that declaration
 (``util.options``). Groups that belong to one family of jobs live with it, so a job loads only what it
 uses: the tracker's (coast, plant, control, render) in ``jobs.track``, the planner's (restarts, capture
-budget) in ``jobs.plan``, the closed loop's in ``replan.options``. Every number has a bound with its
+budget) in ``jobs.plan``, the closed loop's in ``replan.flags``. Every number has a bound with its
 reason; defaults come from the library, never repeated here.
 """
 
@@ -25,8 +25,8 @@ class CaseFlags:
     """Which case: a packaged one or a case file (mutually exclusive)."""
 
     case: str = option("1", "packaged case name or number", kind="text", parse=CaseName, exclusive="case")
-    case_file: Path | None = option(None, "a case TOML file instead of a packaged case (needs --plan where no plan is "
-                                    "shipped)", kind="text", parse=Path, exclusive="case")
+    case_file: Path | None = option(None, "a case TOML file instead of a packaged case", kind="text", parse=Path,
+                                    exclusive="case")
 
 
 @dataclasses.dataclass(frozen=True)

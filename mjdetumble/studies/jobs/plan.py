@@ -128,7 +128,7 @@ def main(argv: list[str] | None = None, *, description: str | None = None) -> in
 def run(**options) -> int:
     """Plan a case (see scripts/plan.py for the options), print progress, write the plan JSON and figures.
 
-    Every option is checked before any work (``check_options``), by the scripts' flag rules.
+    Every option is checked before any work, by its flag's rule (``PlanJob``).
 
     Args:
         **options: ``PlanJob``'s fields (docs/inputs.md, "Command-line options"), each checked by its flag's rule;

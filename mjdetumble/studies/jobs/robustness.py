@@ -52,7 +52,8 @@ def default_out(case_name: str) -> Path:
 class _Files:
     """The sweep's plan, levels, trials and where it runs and writes."""
 
-    plan: Path | None = opt.option(None, "plan file (default: the plan shipped for the case)", kind="in_file")
+    plan: Path | None = opt.option(None, "plan file (default: the plan shipped for the case; needed with --case-file)",
+                                   kind="in_file")
     error: tuple = opt.option((0.01, 0.03), "relative inertia error levels, each in [0, 1) (the paper's 1% and 3%)",
                               parse=below_one, low=0, high=1, high_open=True, nargs="+", metavar="E")
     trials: int = opt.option(20, "trials per level", kind="int", low=0, low_open=True, high=TRIALS_MAX,
@@ -96,10 +97,10 @@ def run(**options) -> int:
     """Run the sweep (or, with ``replot``, redraw an existing result) and write its files.
 
     Args:
-        **options: ``RobustnessJob``'s fields (the command line's ``dest`` names; docs/options.md), each checked by its
+        **options: ``RobustnessJob``'s fields (the command line's ``dest`` names; docs/inputs.md), each checked by its
             flag's rule; unknown names are a TypeError. With ``replot`` only the figures and the summary of the result
             in ``out`` (or ``json``) are redrawn; with ``replan`` each plant is identified and re-planned
-            (the one sweep, ``robustness.sweep(replan=...)``; default folder out/robustness/<case>_replan, the same
+            (the one sweep, ``robustness.sweep(closed_loop=...)``; default folder out/robustness/<case>_replan, the same
             JSON format with "replan", and open_vs_closed.png; no bound).
 
     Returns:
@@ -168,7 +169,7 @@ class _Job:
     plan: Plan
     errors: tuple[float, ...]
     options: tracking.TrackOptions
-    setup: tracking.Setup
+    setup: tracking.Setup | None  # None in closed loop
     runner: R.Runner
     replan: object = None  # the closed loop's ReplanOptions, or None
 
@@ -186,10 +187,13 @@ def _prepare(o: RobustnessJob) -> _Job:
     # the closed loop runs a plan in the family it was made in (replan.trial.plan_family): the case's is not imposed
     the_plan, plan_path = resolve_plan(the_case, model, o.plan, case_file=o.case_file, family=None if o.replan else "case")
     options = tracking.TrackOptions(coast=o.coast, coast_dt=o.coast_dt, stop_time=o.until)
-    # checks the options on the plant; the nominal reference
-    setup = tracking.prepare(the_case, the_plan, model=model, options=options)
-    replan = None
-    if o.replan:
+    setup, replan = None, None
+    if not o.replan:  # checks the options on the plant; the nominal reference (the histories' planned curve)
+        setup = tracking.prepare(the_case, the_plan, model=model, options=options)
+    else:  # the closed loop tracks the plan in its own family (as track.py --replan): no case family or torque check
+        from mjdetumble.sim.mjcf import TIMESTEP
+
+        options.check(timestep=TIMESTEP, duration=the_case.duration)
         from mjdetumble.studies.jobs.replan import replan_options
 
         replan = replan_options(replan_at=o.replan_at, id_window=o.id_window, sensor_noise=o.sensor_noise)
@@ -241,10 +245,10 @@ def _write(job: _Job, sw: R.Sweep, folder: OutputFolder, json_path: Path, *, t_e
     res["tf_s"], res["t_end_s"] = job.case.duration, t_end
     res["wall_total_s"] = time.perf_counter() - t0
     res["load_average"] = list(os.getloadavg())
-    arrays = {"planned_t": job.setup.reference.t, "planned_omega_s": job.setup.reference.omega_s, **sw.arrays()}
     out_dir = folder.path
     with folder.staged() as stage:
         if job.replan is None:
+            arrays = {"planned_t": job.setup.reference.t, "planned_omega_s": job.setup.reference.omega_s, **sw.arrays()}
             figs = [stage.final(f) for f in R.result_figures(res, arrays, stage.path)]
             atomic_savez(stage.path / _HISTORIES, **arrays)
         else:

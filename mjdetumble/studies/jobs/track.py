@@ -58,10 +58,10 @@ class CoastFlags:
 
     coast: float = opt.option(_T.coast, "seconds simulated after tf, joints locked", unit="s", low=0, high=COAST_MAX,
                           why="an hour: the locked system turns as one rigid body, a longer coast adds only drift")
-    coast_dt: float = opt.option(_T.coast_dt, f"longest plant timestep of the locked coast ({PAPER_COAST_DT:g}: the plant's "
-                             "own, as the reproduction runs; --mode pd always coasts at the plant's own; docs/tracking.md, "
-                             "'The coast step')", unit="s", low=0, low_open=True, high=COAST_DT_MAX,
-                             why="at 5 ms MuJoCo's welds already soften 6x")
+    coast_dt: float | None = opt.option(
+        _T.coast_dt, f"longest plant timestep of the locked coast ({PAPER_COAST_DT:g} or, from Python, None: the plant's "
+        "own, as the reproduction runs; --mode pd always coasts at the plant's own; docs/tracking.md, 'The coast step')",
+        unit="s", low=0, low_open=True, high=COAST_DT_MAX, why="at 5 ms MuJoCo's welds already soften 6x", none_ok=True)
     until: float | None = opt.option(None, "stop the simulation at this time (a preview; results cover what ran)", unit="s",
                                  low=0, low_open=True, high=DURATION.high + COAST_MAX,
                                  why="the longest maneuver plus the longest coast")
@@ -132,7 +132,7 @@ class _Files:
     """The job's own files: the plan it runs and where it writes."""
 
     plan: Path | None = opt.option(None, "plan file (default: the plan shipped for the case, "
-                                   "mjdetumble/planning/plans/<case>.json)", kind="in_file")
+                                   "mjdetumble/planning/plans/<case>.json; needed with --case-file)", kind="in_file")
     out: Path | None = opt.option(None, "output folder (default out/<case>)", kind="out_dir")
     json: Path | None = opt.option(None, "metrics file (default <out>/metrics.json)", kind="out_file")
 
@@ -358,7 +358,7 @@ def run(**options) -> int:
     """Track a case's plan in MuJoCo (``scripts/track.py``; the options are its command line's).
 
     Args:
-        **options: ``TrackJob``'s fields (the command line's ``dest`` names; docs/options.md), each checked by its
+        **options: ``TrackJob``'s fields (the command line's ``dest`` names; docs/inputs.md), each checked by its
             flag's rule; unknown names are a TypeError.
 
     Returns:

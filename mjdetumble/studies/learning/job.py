@@ -10,12 +10,13 @@ A training run writes, into its output folder (whole or not at all: ``staged_fol
 from __future__ import annotations
 
 import platform
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from mjdetumble.model.cases import load_case
+from mjdetumble.model.cases import CaseError, load_case
 from mjdetumble.studies.learning import evaluate as ev
 from mjdetumble.studies.learning import policy as pol
 from mjdetumble.studies.learning.figure import learning_curve
@@ -155,9 +156,13 @@ def run(o: dict) -> int:
     episodes = episodes or (QUICK["episodes"] if quick else 10)
     if eval is not None:
         return _reevaluate(Path(eval), episodes=episodes, inertia_error=inertia_error or None, json_path=json, video=video)
-    cfg = _config(o)
-    folder = OutputFolder.checked(out if out else Path("out/learning") / f"{cfg.algo}_{cfg.mode}", _FILES,
-                                  extra=(("--json", json),) if json else ())
+    try:  # before any work: a case that cannot load, a folder that cannot be written (or holds other files)
+        cfg = _config(o)
+        folder = OutputFolder.checked(out if out else Path("out/learning") / f"{cfg.algo}_{cfg.mode}", _FILES,
+                                      extra=(("--json", json),) if json else ())
+    except (CaseError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     out = folder.path
     with folder.staged() as stage:
         tmp = stage.path
