@@ -30,7 +30,6 @@ from mjdetumble.studies.jobs.run_checks import (
 )
 from mjdetumble.studies.jobs.track import CoastFlags
 from mjdetumble.studies.replan.flags import ClosedLoopFlags
-from mjdetumble.studies.replan.trial import ClosedLoopTrials
 from mjdetumble.studies.robustness.report import check_result
 from mjdetumble.util import options as opt
 from mjdetumble.util.atomic import atomic_savez
@@ -134,7 +133,7 @@ def run(**options) -> int:
             print(f"  running on {job.runner.description}", flush=True)
             sw = R.sweep(job.case, job.plan, model=job.model, errors=job.errors, trials=trials, seed=seed,
                          options=job.options, runner=job.runner, bound=not o.no_bound, progress=bars,
-                         closed_loop=None if job.replan is None else ClosedLoopTrials(job.replan))
+                         closed_loop=_closed_loop(job))
     except R.RobustnessError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -145,6 +144,15 @@ def run(**options) -> int:
         bars.close()
     _write(job, sw, out_dir, json_path, t_end=t_end, t0=t0)
     return 0
+
+
+def _closed_loop(job: _Job):
+    """The closed loop's trials of a ``--replan`` sweep (loaded only then), or None."""
+    if job.replan is None:
+        return None
+    from mjdetumble.studies.replan.trial import ClosedLoopTrials
+
+    return ClosedLoopTrials(job.replan)
 
 
 def _outputs(case: Case, out, json, *, closed: bool = False) -> tuple[OutputFolder, Path]:
