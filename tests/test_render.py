@@ -31,3 +31,9 @@ def test_bad_views_are_refused(plant, kw, pattern):
 
 def test_a_good_view_passes(plant):
     check_view(plant.mj, width=320, height=240, camera="side")
+
+
+def test_the_scripts_camera_choices_are_the_scenes_cameras(plant):
+    from mjdetumble.sim.mjcf import CAMERAS
+
+    assert tuple(plant.mj.camera(i).name for i in range(plant.mj.ncam)) == CAMERAS

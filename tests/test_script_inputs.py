@@ -34,6 +34,8 @@ def scripts():
     [
         ("show_model", ["--out", "{tmp}/afile"], "argument --out: {tmp}/afile exists and is not a folder"),
         ("show_model", ["--out", "{tmp}/afile/sub"], "argument --out: {tmp}/afile/sub: {tmp}/afile is a file, not a folder"),
+        ("show_model", ["--camera", "bogus", "--out", "{tmp}/m"], "argument --camera: invalid choice: 'bogus'"),
+        ("show_model", ["--camera", "side", "--no-render", "--out", "{tmp}/m"], "--camera: the PNG's camera, given with"),
         ("make_model", ["--model", "{tmp}/none.toml"], "argument --model: {tmp}/none.toml does not exist"),
         ("make_model", ["--out", "{tmp}/afile"], "argument --out: {tmp}/afile exists and is not a folder"),
         ("initial_table", ["--out", "{tmp}"], "argument --out: {tmp} is a folder, not a file"),

@@ -178,7 +178,7 @@ def test_crossval_check_options_raises():
         (dict(render=True, fps=0.0), "--fps: must be > 0"),
         (dict(render=True, clip_seconds=float("inf")), "--clip-seconds: must be finite"),
         (dict(render=True, size="100000x100000"), "--size: at most 1280x720"),
-        (dict(render=True, camera="nope"), "--camera: the scene has no camera 'nope'"),
+        (dict(render=True, camera="nope"), "--camera: must be one of ['overview', 'side', 'top'], got 'nope'"),
         (dict(out="{file}"), "--out: "),
         (dict(json="{dir}"), "--json: "),
         (dict(json="{file}/m.json"), "--json: "),

@@ -31,6 +31,9 @@ HOME_CASE = "1"  # the case whose initial state is qpos0 and keyframe ``home``
 _ARM_COLOR = {"alpha": "0.35 0.55 0.85 1", "beta": "0.35 0.75 0.55 1"}
 
 
+CAMERAS = ("overview", "side", "top")  # the cameras of ``scene_xml``, in order: the scripts' --camera choices
+
+
 def _f(x) -> str:
     """Format numbers for the XML: shortest exact repr for data, no trailing noise."""
     arr = np.atleast_1d(np.asarray(x, dtype=float))

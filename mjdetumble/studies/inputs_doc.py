@@ -16,6 +16,7 @@ from mjdetumble.studies.jobs.plan_seeds import PlanSeedsJob
 from mjdetumble.studies.jobs.plan_suite import PlanSuiteJob
 from mjdetumble.studies.jobs.replan import ReplanFigureJob
 from mjdetumble.studies.jobs.robustness import RobustnessJob
+from mjdetumble.studies.jobs.show_model import ShowModelJob
 from mjdetumble.studies.jobs.torque_study import TorqueStudyJob
 from mjdetumble.studies.jobs.track import TrackJob
 from mjdetumble.studies.jobs.train import TrainJob
@@ -75,7 +76,8 @@ SECTIONS = (
 JOB_OPTIONS = (("scripts/track.py", TrackJob), ("scripts/plan.py", PlanJob), ("scripts/robustness.py", RobustnessJob),
                ("scripts/plan_suite.py", PlanSuiteJob), ("scripts/plan_seeds.py", PlanSeedsJob),
                ("scripts/crossval.py", CrossvalJob), ("scripts/fuel.py", FuelJob), ("scripts/replan.py", ReplanFigureJob),
-               ("scripts/torque_study.py", TorqueStudyJob), ("scripts/train.py", TrainJob))
+               ("scripts/torque_study.py", TorqueStudyJob), ("scripts/train.py", TrainJob),
+               ("scripts/show_model.py", ShowModelJob))
 _OPTIONS_HEADER = """## Command-line options
 
 The options of these scripts are declared once, as the fields of one frozen dataclass per job

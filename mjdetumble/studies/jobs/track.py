@@ -19,6 +19,7 @@ from mjdetumble.model.cases import Case, CaseError, case_for
 from mjdetumble.model.params import load_model
 from mjdetumble.planning.plan_file import Plan, PlanError
 from mjdetumble.planning.problem import resolve_plan
+from mjdetumble.sim.mjcf import CAMERAS
 from mjdetumble.sim.plant import PlantWarning
 from mjdetumble.studies import tracking
 from mjdetumble.studies.jobs.options import DURATION, CaseFlags
@@ -118,7 +119,7 @@ class RenderFlags:
 
     render: bool = opt.option(False, "also render a captioned time-lapse MP4 and a still (MUJOCO_GL=egl)", kind="bool")
     video: Path | None = opt.option(None, "MP4 path (default <out>/track.mp4; implies --render)", kind="out_file")
-    camera: str = opt.option("overview", "camera for --render: overview, side or top", kind="text")
+    camera: str = opt.option(CAMERAS[0], "camera for --render", kind="choice", choices=CAMERAS)
     shadows: bool = opt.option(False, "render shadows (about 3x slower per frame on CPU)", kind="bool")
     size: str = opt.option("640x480", "video frame size WxH, pixels, at most 1280x720", kind="text", parse=size_flag)
     fps: float = opt.option(30.0, "video frames per second", low=0, low_open=True, high=FPS_MAX,
