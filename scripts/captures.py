@@ -17,68 +17,10 @@ Example:
 
 from __future__ import annotations
 
-import argparse
 import sys
 
-from mjdetumble.analytic.initial import initial_state
-from mjdetumble.model.captures import capture_index, draw_captures, write_toml
-from mjdetumble.model.cases import CaseError, packaged_cases
-from mjdetumble.model.params import load_model
-from mjdetumble.util import flags
-from mjdetumble.util.atomic import atomic_write_json
-from mjdetumble.util.outputs import OutputError, OutputFolder, run_main
-
-INDEX = "captures.json"
-PATTERNS = ("capture_*.toml", INDEX)  # what a run writes in --out
-
-
-def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--seed", type=flags.seed, default=0, help="random seed, >= 0 (default 0)")
-    ap.add_argument("--n", type=flags.positive_int, default=48,
-                    help="number of captures, >= 1, split evenly over --cases, the first ones taking the remainder "
-                         "(default 48)")
-    ap.add_argument("--out", type=flags.output_dir, required=True, help="output folder (replaced whole)")
-    ap.add_argument("--cases", nargs="+", choices=packaged_cases(), default=["case1", "case2"],
-                    help="packaged cases to draw from, in order (default: case1 case2)")
-    return ap
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = _parser()
-    args = ap.parse_args(argv)
-    if len(set(args.cases)) != len(args.cases):
-        ap.error(f"argument --cases: a case is given more than once: {args.cases}")
-    try:
-        folder = OutputFolder.checked(args.out, PATTERNS)
-    except OutputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    model = load_model()
-    refused: list[str] = []
-
-    def accept(case):  # closure + conditioning, beyond the schema that draw_captures always checks
-        try:
-            initial_state(model, case)
-        except CaseError as exc:
-            refused.append(str(exc))
-            raise
-
-    try:
-        captures = draw_captures(args.seed, args.n, cases=args.cases, accept=accept)
-    except CaseError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    with folder.staged() as stage:
-        for c in captures:
-            write_toml(c, stage.path / f"{c.name}.toml")
-        atomic_write_json(stage.path / INDEX, capture_index(captures, seed=args.seed, cases=args.cases))
-    extra = sum(c.draws - 1 for c in captures)
-    per_case = ", ".join(f"{sum(c.case == n for c in captures)} of {n}" for n in args.cases)
-    print(f"wrote {len(captures)} captures to {args.out} ({per_case}; {extra} draws refused and drawn again, "
-          f"{len(refused)} of them by initial_state)")
-    return 0
-
+from mjdetumble.studies.jobs.captures import main
+from mjdetumble.util.outputs import run_main
 
 if __name__ == "__main__":
-    sys.exit(run_main(main))
+    sys.exit(run_main(lambda: main(description=__doc__)))

@@ -11,6 +11,7 @@ from mjdetumble.model.cases import CaseError, packaged_cases
 from mjdetumble.model.params import load_model
 from mjdetumble.planning.capture import CaptureOptions
 from mjdetumble.studies.capture_suite import SUITE_FORMAT, run_suite
+from mjdetumble.studies.jobs.captures import N_MAX
 from mjdetumble.studies.jobs.options import RunnerFlags
 from mjdetumble.studies.jobs.plan import CaptureFlags
 from mjdetumble.studies.jobs.run_checks import InputError
@@ -29,7 +30,6 @@ def default_out(seed: int) -> Path:
     return Path("out") / "capture_suite" / f"s{seed}"
 
 
-N_MAX = 10_000  # [choice] captures: at a median of 6-12 s and a p95 of 55 s per plan, a week on two cores
 
 
 @dataclasses.dataclass(frozen=True)
