@@ -73,6 +73,8 @@ def test_check_converts(kind, value, ok):
         ("float", True, "--x: must be a number"),
         ("int", 2.5, "--x: must be an integer"),
         ("int", True, "--x: must be an integer"),
+        ("seed", 2.5, "--x: must be an integer"),
+        ("seed", float("nan"), "--x: must be an integer"),
         ("bool", 1, "--x: must be true or false"),
         ("choice", "c", "--x: must be one of ['a', 'b']"),
     ],

@@ -231,7 +231,7 @@ def check(name: str, spec: Spec, value, default=None):
         return value
     if spec.kind in ("float", "int", "seed") and (isinstance(value, bool) or not isinstance(value, (int, float, str))):
         raise OptionError(f"{flag}: must be {'a number' if spec.kind == 'float' else 'an integer'}, got {value!r}")
-    if spec.kind == "int" and isinstance(value, float) and not (math.isfinite(value) and value.is_integer()):
+    if spec.kind in ("int", "seed") and isinstance(value, float) and not (math.isfinite(value) and value.is_integer()):
         raise OptionError(f"{flag}: must be an integer, got {value!r}")
     parse = argtype(spec)
     if parse is None:
