@@ -63,7 +63,6 @@ class Spec:
     group: str | None = None
     exclusive: str | None = None
     parse: Callable[[str], object] | None = None
-    cli: bool = True
     none_ok: bool = False
 
     def range_text(self) -> str:
@@ -96,7 +95,6 @@ def option(default, help: str, **spec) -> dataclasses.Field:
             that may be repeated (argparse's ``action="append"``), a list of values.
         exclusive: the name of a mutually exclusive group.
         parse: an argparse type of its own (e.g. "WxH"), used for the check too.
-        cli: False: a keyword of ``run`` only (not a flag).
         none_ok: None is a value too (from Python), though the default is not None.
     """
     s = Spec(help=help, **spec)
@@ -161,13 +159,12 @@ def help_text(spec: Spec, default) -> str:
     return text.replace("%", "%%")
 
 
-def add_arguments(parser: argparse.ArgumentParser, cls, *, only: Iterable[str] | None = None) -> None:
-    """Add the options of ``cls`` (or those named in ``only``) to ``parser``, in declaration order."""
+def add_arguments(parser: argparse.ArgumentParser, cls) -> None:
+    """Add the options of ``cls`` to ``parser``, in declaration order."""
     groups, exclusive = {}, {}
-    wanted = None if only is None else set(only)
     for f in dataclasses.fields(cls):
         spec = f.metadata.get("option")
-        if spec is None or not spec.cli or (wanted is not None and f.name not in wanted):
+        if spec is None:
             continue
         target = parser
         if spec.group:
@@ -280,7 +277,7 @@ def command_line(script: str, options) -> str:
     args = ["python", script]
     for f in dataclasses.fields(options):
         spec, value = f.metadata.get("option"), getattr(options, f.name)
-        if spec is None or not spec.cli or value == f.default:
+        if spec is None or value == f.default:
             continue
         if spec.kind == "bool":
             args += [flag_of(f.name, spec)] if value else []
@@ -297,7 +294,7 @@ def markdown(cls) -> str:
     rows = ["| flag | default | unit | range | meaning |", "| --- | --- | --- | --- | --- |"]
     for f in dataclasses.fields(cls):
         s = f.metadata.get("option")
-        if s is None or not s.cli:
+        if s is None:
             continue
         default = "" if f.default is None or s.kind == "bool" else f"`{_shown(f.default)}`"
         rng = s.range_text() or (", ".join(f"`{c}`" for c in s.choices) if s.choices else "")

@@ -24,7 +24,6 @@ from mjdetumble.studies import robustness as R
 from mjdetumble.studies import tracking
 from mjdetumble.studies.jobs.options import CaseFlags, RunnerFlags
 from mjdetumble.studies.jobs.run_checks import (
-    below_one,
     parse_given,
     refuse_given,
 )
@@ -54,7 +53,7 @@ class _Files:
     plan: Path | None = opt.option(None, "plan file (default: the plan shipped for the case; needed with --case-file)",
                                    kind="in_file")
     error: tuple = opt.option((0.01, 0.03), "relative inertia error levels, each in [0, 1) (the paper's 1% and 3%)",
-                              parse=below_one, low=0, high=1, high_open=True, nargs="+", metavar="E")
+                              low=0, high=1, high_open=True, why="a relative error", nargs="+", metavar="E")
     trials: int = opt.option(20, "trials per level", kind="int", low=0, low_open=True, high=TRIALS_MAX,
                              why="two levels of 10,000 trials take about two days on two cores")
     seed: int = opt.option(0, "sweep seed", kind="seed")

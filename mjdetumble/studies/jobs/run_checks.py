@@ -44,35 +44,6 @@ def check_value(option: str, value, kind: Callable[[str], object]):
         raise InputError(f"{option}: {exc}") from None
 
 
-def check_below_one(option: str, value) -> float:
-    """A relative error: a finite number in [0, 1) (``flags.fraction`` and not 1).
-
-    Raises:
-        InputError: naming the option.
-    """
-    x = check_value(option, value, flags.fraction)
-    if x >= 1:
-        raise InputError(f"{option}: must be < 1 (a relative error), got {value}")
-    return x
-
-
-def below_one(text: str) -> float:
-    """An argparse type: a relative error in [0, 1)."""
-    x = flags.fraction(text)
-    if x >= 1:
-        raise argparse.ArgumentTypeError(f"must be < 1 (a relative error), got {text}")
-    return x
-
-
-def check_dir(option: str, path: str | Path) -> Path:
-    """An output folder that exists and is writable, or can be created (``flags.output_dir``).
-
-    Raises:
-        InputError: naming the option.
-    """
-    return check_value(option, path, flags.output_dir)
-
-
 def check_file(option: str, path: str | Path) -> Path:
     """An output file that can be written (``flags.output_file``).
 

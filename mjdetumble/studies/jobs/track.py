@@ -25,7 +25,6 @@ from mjdetumble.studies import tracking
 from mjdetumble.studies.jobs.options import DURATION, CaseFlags
 from mjdetumble.studies.jobs.run_checks import (
     InputError,
-    below_one,
     parse_given,
     refuse_given,
 )
@@ -73,8 +72,8 @@ class PlantFlags:
     """The plant's inertia perturbation (paper section 4.3)."""
 
     inertia_error: float = opt.option(0.0, "perturb the PLANT's masses and inertias by up to this relative error, e.g. 0.03; "
-                                  "planner and controller keep the nominal model", parse=below_one,
-                                  low=0, high=1, high_open=True)
+                                  "planner and controller keep the nominal model", low=0, high=1,
+                                  high_open=True, why="a relative error")
     seed: int = opt.option(0, "seed of the inertia perturbation (needs --inertia-error)", kind="seed")
 
 

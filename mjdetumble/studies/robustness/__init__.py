@@ -33,7 +33,7 @@ from mjdetumble.studies.robustness.bound import (
 )
 from mjdetumble.studies.robustness.draws import RobustnessError, check_levels, drawn_errors, level_id, trial_seed
 from mjdetumble.studies.robustness.report import print_summary, result_figures
-from mjdetumble.studies.robustness.runner import BACKENDS, Runner, default_workers, environment
+from mjdetumble.studies.robustness.runner import BACKENDS, Runner, environment
 from mjdetumble.studies.robustness.summary import comparable, summarize
 from mjdetumble.studies.robustness.sweep import FORMAT, Sweep, benchmark, history_key, sweep
 from mjdetumble.studies.robustness.trial import TrialSpec, empty_record, run_spec, run_trial
@@ -41,6 +41,6 @@ from mjdetumble.studies.robustness.trial import TrialSpec, empty_record, run_spe
 __all__ = [
     "FORMAT", "N_PARAMS", "PARAM_NAMES", "BACKENDS", "RobustnessError", "trial_seed", "drawn_errors", "check_levels",
     "coast_envelope", "predicted_residual", "perturb_parameter", "linear_worst_case", "Sensitivity", "inertia_sensitivity",
-    "run_trial", "TrialSpec", "run_spec", "default_workers", "environment", "Runner", "summarize", "Sweep", "history_key",
+    "run_trial", "TrialSpec", "run_spec", "environment", "Runner", "summarize", "Sweep", "history_key",
     "sweep", "comparable", "benchmark", "level_id", "empty_record", "result_figures", "print_summary",
 ]

@@ -19,11 +19,6 @@ from mjdetumble.util.options import cores
 BACKENDS = ("serial", "processes", "dask")
 
 
-def default_workers() -> int:
-    """The cores this process may use (``util.options.cores``)."""
-    return cores()
-
-
 def environment() -> dict:
     """What must match between the client and the workers for identical results: versions and a code digest."""
     from mjdetumble.sim.plant import mujoco_version
@@ -69,7 +64,7 @@ class Runner:
                  check: bool = True, connect_timeout: float = 30.0):
         if workers is not None and (not isinstance(workers, int) or workers < 1):
             raise RobustnessError(f"workers must be a positive integer, got {workers!r}")
-        self.workers = workers or default_workers()
+        self.workers = workers or cores()
         self.scheduler = scheduler
         self.backend = backend or ("dask" if scheduler else "processes" if self.workers > 1 else "serial")
         if self.backend not in BACKENDS:
