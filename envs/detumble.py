@@ -9,7 +9,7 @@ from gymnasium import utils
 from gymnasium.error import ResetNeeded
 
 from envs.mujoco_base import PlantMujocoEnv
-from envs.reference import PlanTracker, plan_for
+from envs.reference import PlanTracker
 from envs.task import (
     ACTION_MODES,
     ANALYTIC,
@@ -26,14 +26,15 @@ from envs.task import (
     WELD_POS_LIMIT,
     WELD_ROT_LIMIT,
     Task,
-    check_modes,
+    check_options,
+    env_plan,
 )
 from mjdetumble.analytic import batched
 from mjdetumble.analytic import kinematics as K
 from mjdetumble.analytic.initial import InitialState, initial_state, state_from
 from mjdetumble.analytic.spin import spin_measures
 from mjdetumble.analytic.state import NU_BASE_LINEAR
-from mjdetumble.model.cases import Case, load_case
+from mjdetumble.model.cases import Case
 from mjdetumble.model.params import JOINT_NAMES, N_JOINTS, load_model
 from mjdetumble.planning.plan_file import Plan, PlanError
 from mjdetumble.sim.plant import Plant
@@ -120,7 +121,9 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
     is ``mjdetumble.control.computed_torque.ComputedTorque`` on the nominal analytic model at the measured state, with
     the case's gains, updated once per env step and held as ``hold`` says; the reference theta_d(t) is
     the plan's trajectory until the case duration T, then the plan's final angles at rest (the lock).
-    An action of the wrong shape, with a NaN or infinite entry, or outside [-1, 1] raises ``ValueError``.
+    An action that is not real numbers (a bool, complex, str or object dtype), of the wrong shape, with a NaN or
+    infinite entry, or outside [-1, 1] raises ``ValueError`` naming the entries (``envs.task.Task.check_action``,
+    the batched env's check too).
 
     ## Observation Space
 
@@ -205,12 +208,15 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
 
     ## Arguments
 
-    Keyword-only; ``gymnasium.make("DualArmDetumble-v0", **kwargs)`` passes them on.
+    Keyword-only; ``gymnasium.make("DualArmDetumble-v0", **kwargs)`` passes them on. Every one is checked at
+    construction by the code the batched env shares (``envs.task.check_options`` and ``Task.build``): a bad value
+    raises ``ValueError`` (``CaseError``, ``PlanError`` and ``RenderError`` are ValueErrors) naming the keyword; a
+    number is a finite real (a bool is not one; NaN and inf are refused).
 
     | argument | default | meaning |
     | --- | --- | --- |
-    | case | "case1" | packaged case name or number, a case TOML path, or a ``Case`` |
-    | plan | None | plan file or ``Plan`` of the tracker; None: the plan shipped for the case (if any) |
+    | case | "case1" | packaged case name or number, a case TOML path, or a ``Case`` (no bool, float or None) |
+    | plan | None | plan file or ``Plan`` of the tracker; None: the plan shipped for the case (if any); checked in every mode |
     | action_mode | "torque" | ``"torque"`` or ``"residual"`` (needs a plan) |
     | torque_limit | 10.0 | N m at abs(a) = 1, > 0, scalar or (8,), <= the case's ``[limits]`` (Case 1's plan peaks at 6 N m) |
     | control_dt | 0.1 | s per env step, a multiple of the physics timestep |
@@ -225,10 +231,15 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
     | weld_pos_limit | 1e-3 | m, bound on the weld position residual |
     | weld_rot_limit | 1e-2 | rad, bound on the weld rotation residual |
     | hold | "predictive" | residual tracker's hold: ``"predictive"`` or ``"zoh"`` (``control.SampledHold``) |
-    | render_mode | None | None, ``"rgb_array"`` or ``"human"`` (needs a display) |
+    | render_mode | None | None, ``"rgb_array"`` or ``"human"`` (needs a display: DISPLAY or WAYLAND_DISPLAY) |
     | width | 480 | frame width, pixels, in [1, 1280] (the scene's offscreen buffer; checked at construction) |
     | height | 480 | frame height, pixels, in [1, 720] |
     | camera_name | "overview" | scene camera: ``"overview"``, ``"side"`` or ``"top"`` |
+
+    A given ``plan`` of another case, model or trajectory family is refused in every action mode (the torque mode
+    does not track it, but a wrong plan is a mistake: ``envs.task.env_plan``, the batched env's rule too).
+    ``render_mode="human"`` with neither DISPLAY nor WAYLAND_DISPLAY set is a ``ValueError`` at construction
+    (MuJoCo's viewer would make GLFW abort the interpreter at the first ``reset``).
 
     Integrators, measured on Case 1's reference episode with a 10 s coast (docs/env.md): ``"default"``
     largest weld residual 2.7e-10 m and 7.8e-8 rad, relative angular momentum drift 9.5e-12, final f
@@ -263,6 +274,10 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
       ``plan_for`` refuses a ``Plan`` of another trajectory family than the case's.
       Issue 16 added, for invalid use only: ``ResetNeeded`` on a step after the end; ``torque_limit``'s shape
       and type, ``tumble_noise`` <= 1, the render size and camera checked at construction.
+      Issue 27, for invalid use only: the checks shared with the batched env (``envs.task``): an action of a bool,
+      complex, str or object dtype is refused (a bool array used to pass as 0/1), ``render_mode="human"``
+      without a display is a ``ValueError`` (it aborted the interpreter at ``reset``), a ``case``, ``plan``,
+      mode or choice of another type is refused with its keyword.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
@@ -297,8 +312,9 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
                        weld_rot_limit=weld_rot_limit)
         utils.EzPickle.__init__(self, case=case, plan=plan, action_mode=action_mode, integrator=integrator, hold=hold,
                                 render_mode=render_mode, width=width, height=height, camera_name=camera_name, **options)
-        check_modes(action_mode=action_mode, integrator=integrator, integrators=INTEGRATORS, hold=hold)
-        self.case: Case = case if isinstance(case, Case) else load_case(case)
+        self.case: Case = check_options(case=case, plan=plan, action_mode=action_mode, integrator=integrator,
+                                        integrators=INTEGRATORS, hold=hold, render_mode=render_mode,
+                                        render_modes=type(self).metadata["render_modes"])
         self.analytic_model = load_model()
         self.state0: InitialState = initial_state(self.analytic_model, self.case)
         self.task = Task.build(self.case, self.state0, **options)
@@ -332,14 +348,9 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
 
     def _set_plan(self, plan, hold: str) -> None:
         """The plan (needed by the residual mode and the reference policy only) and the residual tracker."""
-        self.plan: Plan | None = None
-        self._plan_error = ""
-        try:
-            self.plan = plan_for(self.case, self.analytic_model, plan)
-        except PlanError as exc:
-            if plan is not None or self.action_mode == "residual":
-                raise
-            self._plan_error = str(exc)
+        # the rule of both envs (envs.task.env_plan): a given plan is checked in every action mode
+        self.plan: Plan | None
+        self.plan, self._plan_error = env_plan(self.case, self.analytic_model, plan, self.action_mode)
         residual = self.action_mode == "residual"
         self._tracker = PlanTracker(self.case, self.analytic_model, self.plan, hold=hold) if residual else None
 
@@ -416,7 +427,8 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
             (observation (33,), reward, terminated, truncated, info).
 
         Raises:
-            ValueError: an action of the wrong shape, with a NaN or infinite entry, or outside [-1, 1].
+            ValueError: an action that is not real numbers, of the wrong shape, with a NaN or infinite entry, or
+                outside [-1, 1].
             gymnasium.error.ResetNeeded: the episode ended (terminated or truncated) and ``reset`` was not called.
         """
         if self._ended:

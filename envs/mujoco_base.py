@@ -22,6 +22,8 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
+from envs.task import check_render_mode
+
 
 class PlantMujocoEnv(gym.Env):
     """MujocoEnv's contract (module docstring) on a plant.
@@ -30,7 +32,7 @@ class PlantMujocoEnv(gym.Env):
         plant: the ``mjdetumble.sim.plant.Plant`` to simulate (its options already set).
         frame_skip: physics steps per env step.
         observation_space: the observation space.
-        render_mode: None, ``"rgb_array"`` or ``"human"``.
+        render_mode: None, ``"rgb_array"`` or ``"human"`` (``ValueError`` without a display: ``envs.task.check_render_mode``).
         width: frame width, pixels.
         height: frame height, pixels.
         camera_name: camera of the scene used for ``rgb_array`` frames.
@@ -49,8 +51,7 @@ class PlantMujocoEnv(gym.Env):
         height: int = 480,
         camera_name: str = "overview",
     ):
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        check_render_mode(render_mode, self.metadata["render_modes"], env=type(self).__name__)  # "human" needs a display
         self.plant = plant
         self.model, self.data = plant.mj, plant.data
         if mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, camera_name) < 0:
@@ -137,6 +138,7 @@ class PlantMujocoEnv(gym.Env):
             return self._renderer.frame()
         if self.render_mode == "human":
             if self._viewer is None:
+                check_render_mode("human", ["human"], env=type(self).__name__)  # GLFW without a display aborts
                 import mujoco.viewer
 
                 self._viewer = mujoco.viewer.launch_passive(self.model, self.data)

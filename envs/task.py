@@ -3,6 +3,12 @@
 dm_control's split: the plant (MuJoCo ``Plant`` or the batched analytic model) holds the world; this
 ``Task`` holds what the single env and the batched env both measure and decide, on arrays with an
 optional leading batch axis. No MuJoCo here.
+
+The options are checked here too, once for both envs (issue 27): ``check_options`` (case, plan, modes,
+render mode), ``Task.build`` (the numbers: finite reals, no bool), ``env_plan`` (a given plan belongs to the
+case in every action mode), ``Task.check_action`` (real, finite, shaped, in [-1, 1]), and the batch's own
+``check_num_envs`` (with a memory estimate) and ``check_substep``. Each refusal is a ``ValueError`` naming the
+keyword, at construction.
 """
 
 from __future__ import annotations
@@ -10,15 +16,18 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+import os
+import sys
 
 import numpy as np
 from gymnasium import spaces
 
 from mjdetumble.analytic.initial import InitialState
 from mjdetumble.control.computed_torque import HOLD_MODES
-from mjdetumble.model.cases import Case
+from mjdetumble.model.cases import Case, load_case
 from mjdetumble.model.params import JOINT_NAMES, N_JOINTS
-from mjdetumble.util.timing import whole_steps
+from mjdetumble.planning.plan_file import Plan, PlanError
+from mjdetumble.util.timing import TIME_EPS, whole_steps
 
 ENV_ID = "DualArmDetumble-v0"
 ACTION_MODES = ("torque", "residual")
@@ -48,13 +57,37 @@ OBSERVATION_LAYOUT: dict[str, slice] = {
     "momentum_angle": slice(4 + 2 * N_JOINTS, 5 + 2 * N_JOINTS),
 }
 OBS_SIZE = 5 + 2 * N_JOINTS
+# (dimensionless) share of the machine's RAM the batched env may plan to use (``check_num_envs``); the rest is the
+# learner's, the OS's and the other processes'
+MEMORY_FRACTION = 0.5
+MEMORY_FALLBACK = 8 * 2**30  # (bytes) the budget where the RAM cannot be read (no os.sysconf)
+
+
+def _show(v, limit: int = 80) -> str:
+    """The type and repr of a refused value, the repr cut at limit characters (an int of 400 digits)."""
+    r = repr(v)
+    return f"{type(v).__name__} {r if len(r) <= limit else r[:limit] + '...'}"
+
+
+def _real(v) -> bool:
+    """True for a real number that is not a bool (numpy's bool_ is not a numbers.Real either)."""
+    return isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
+
+
+def _finite(v) -> bool:
+    """math.isfinite that says False, not OverflowError, for an int beyond the floats (10**400)."""
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
 
 
 def check_number(name: str, v, *, positive: bool) -> None:
-    """ValueError unless v is a finite real number > 0 (positive) or >= 0."""
-    ok = isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v) and (v > 0 if positive else v >= 0)
+    """ValueError unless v is a finite real number > 0 (positive) or >= 0: no bool, str, array, NaN or inf."""
+    ok = _real(v) and _finite(v) and (v > 0 if positive else v >= 0)
     if not ok:
-        raise ValueError(f"{name} must be a finite number {'> 0' if positive else '>= 0'}, got {v!r}")
+        got = _show(v) if not _real(v) or len(repr(v)) > 80 else repr(v)
+        raise ValueError(f"{name} must be a finite number {'> 0' if positive else '>= 0'}, got {got}")
 
 
 def torque_limits(torque_limit, n: int) -> np.ndarray:
@@ -63,10 +96,14 @@ def torque_limits(torque_limit, n: int) -> np.ndarray:
     Raises:
         ValueError: another shape or type, or a value that is not finite and positive.
     """
-    a = np.asarray(torque_limit) if not isinstance(torque_limit, (str, bytes)) else None
+    try:
+        a = np.asarray(torque_limit) if not isinstance(torque_limit, (str, bytes)) else None
+    except (ValueError, TypeError):  # a ragged nesting
+        a = None
     ok_type = a is not None and a.dtype.kind in "iuf"
     if not ok_type or a.shape not in ((), (n,)):
-        got = f"{type(torque_limit).__name__} {torque_limit!r}" if a is None or a.ndim == 0 else f"shape {a.shape}"
+        got = (_show(torque_limit) if a is None or a.ndim == 0 else f"dtype {a.dtype}" if not ok_type
+               else f"shape {a.shape}")
         raise ValueError(f"torque_limit must be a number or ({n},) numbers (N m at |a| = 1), got {got}")
     lim = np.broadcast_to(a.astype(float), (n,)).copy()
     if not (np.all(np.isfinite(lim)) and np.all(lim > 0)):
@@ -75,10 +112,172 @@ def torque_limits(torque_limit, n: int) -> np.ndarray:
 
 
 def check_choice(name: str, value, choices) -> None:
-    """ValueError unless value is one of choices."""
-    if value not in choices:
+    """ValueError unless value is one of choices (strings: a value of another type is refused, never hashed)."""
+    if not isinstance(value, str) or value not in choices:
         listed = sorted(choices) if isinstance(choices, dict) else list(choices)
-        raise ValueError(f"unknown {name} {value!r}; choose from {listed}")
+        got = repr(value) if isinstance(value, str) else _show(value)
+        raise ValueError(f"unknown {name} {got}; choose from {listed}")
+
+
+def has_display() -> bool:
+    """A window can be opened: macOS and Windows, or an X11 / Wayland display named in the environment."""
+    if sys.platform in ("darwin", "win32"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def check_render_mode(render_mode, render_modes, *, env: str = ENV_ID) -> None:
+    """ValueError unless render_mode is None or one of render_modes, and ``"human"`` only with a display.
+
+    The display is checked here, at construction, because without one GLFW (MuJoCo's viewer, opened at the
+    first ``reset``) aborts the interpreter: no exception to catch.
+    """
+    if render_mode is None:
+        return
+    modes = list(render_modes)
+    if not isinstance(render_mode, str) or render_mode not in modes:
+        allowed = f"None or one of {modes}" if modes else "None (this env does not render)"
+        got = repr(render_mode) if isinstance(render_mode, str) else _show(render_mode)
+        raise ValueError(f"{env}: render_mode must be {allowed}, got {got}")
+    if render_mode == "human" and not has_display():
+        raise ValueError(
+            f"{env}: render_mode='human' needs a display, and neither DISPLAY nor WAYLAND_DISPLAY is set (MuJoCo's "
+            "viewer would abort the interpreter); use render_mode='rgb_array' for frames, or run under a display"
+        )
+
+
+def check_case(case) -> Case:
+    """The case of a ``case`` option: a ``Case``, a packaged case name or number, or a case TOML path.
+
+    Raises:
+        ValueError: another type (a bool, a float, None), an empty name, or a case ``load_case`` refuses (``CaseError``).
+    """
+    if isinstance(case, Case):
+        return case
+    integral = isinstance(case, numbers.Integral) and not isinstance(case, (bool, np.bool_))
+    if not (integral or isinstance(case, (str, os.PathLike))) or (isinstance(case, str) and not case.strip()):
+        raise ValueError(f"case must be a packaged case name or number, a case TOML path or a Case, got {_show(case)}")
+    return load_case(int(case) if integral else case)
+
+
+def check_plan(plan) -> None:
+    """ValueError unless plan is None, a ``Plan`` or a plan file path (a non-empty str or a path)."""
+    ok = plan is None or isinstance(plan, (Plan, os.PathLike)) or (isinstance(plan, str) and plan.strip() != "")
+    if not ok:
+        raise ValueError(f"plan must be None (the plan shipped for the case), a plan file path or a Plan, got {_show(plan)}")
+
+
+def env_plan(case: Case, model, plan, action_mode: str, *, shipped: bool = True) -> tuple[Plan | None, str]:
+    """The plan of an env, by the one rule of both envs.
+
+    A given plan (a ``Plan`` or a file) is checked against the case and the model in every action mode, so
+    a plan of another case, model or trajectory family is refused even where it would not be tracked; the
+    residual mode needs a plan (the given one or the one shipped for the case).
+
+    Args:
+        case: the env's case.
+        model: the nominal analytic model.
+        plan: the ``plan`` option (``check_plan``).
+        action_mode: the env's action mode.
+        shipped: with no plan given in the torque mode, load the case's shipped plan anyway (the single env's
+            reference policy uses it); False: leave it (the batched env does not use it).
+
+    Returns:
+        (the plan or None, why there is none: "" when there is one).
+
+    Raises:
+        PlanError: a given plan that does not belong to the case (its reason), or no plan for the residual mode.
+    """
+    from envs.reference import plan_for  # lazily: the planning problem is not needed by a torque-mode env without plan
+
+    check_plan(plan)
+    if plan is None and action_mode != "residual" and not shipped:
+        return None, "no plan loaded (the torque mode without a plan)"
+    try:
+        return plan_for(case, model, plan), ""
+    except PlanError as exc:
+        if plan is not None or action_mode == "residual":
+            raise
+        return None, str(exc)
+
+
+def check_substep(substep, control_dt: float, *, default: float) -> float:
+    """The RK4 sub-step of the analytic model: control_dt / n for a whole number n >= 1.
+
+    Args:
+        substep: the option: None, or a sub-step in s that divides control_dt into whole steps (at most control_dt).
+        control_dt: the control period, s (checked).
+        default: the largest sub-step taken for None: control_dt is split into ceil(control_dt / default) equal
+            sub-steps (``batched.advance``'s rule).
+
+    Returns:
+        The sub-step, s: control_dt / n exactly, so ``batched.advance`` takes the n sub-steps checked here.
+
+    Raises:
+        ValueError: not a finite number > 0, longer than control_dt, or not dividing it into whole steps.
+    """
+    if substep is None:
+        return control_dt / max(1, int(np.ceil(control_dt / default - 1e-9)))
+    check_number("substep", substep, positive=True)
+    if substep > control_dt * (1.0 + TIME_EPS):
+        raise ValueError(f"substep ({substep:g} s) must not exceed control_dt ({control_dt:g} s): it is a sub-step of "
+                         "one control period")
+    try:
+        n = whole_steps(control_dt, float(substep), "control_dt", step_name="substep")
+    except ValueError as exc:
+        raise ValueError(f"substep ({substep:g} s) must divide control_dt ({control_dt:g} s) into whole steps: {exc}") from None
+    return control_dt / n
+
+
+def memory_budget() -> int:
+    """Bytes the batched env may plan to allocate: ``MEMORY_FRACTION`` of the machine's RAM (``MEMORY_FALLBACK`` unknown)."""
+    try:
+        ram = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, ValueError, OSError):
+        return MEMORY_FALLBACK
+    return int(MEMORY_FRACTION * ram) if ram > 0 else MEMORY_FALLBACK
+
+
+def check_num_envs(num_envs, bytes_per_env: int | None = None, *, budget: int | None = None) -> int:
+    """The number of envs of a batch: a positive int (no bool, no float) whose memory estimate fits the budget.
+
+    Args:
+        num_envs: the option.
+        bytes_per_env: the env's estimate of what one env of the batch allocates (None: no memory check).
+        budget: bytes allowed (None: ``memory_budget()``).
+
+    Raises:
+        ValueError: not a positive integer, or num_envs * bytes_per_env above the budget (the estimate in the message).
+    """
+    if isinstance(num_envs, (bool, np.bool_)) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:
+        raise ValueError(f"num_envs must be a positive int, got {_show(num_envs)}")
+    n = int(num_envs)
+    if bytes_per_env is None:
+        return n
+    budget = memory_budget() if budget is None else int(budget)
+    need = n * int(bytes_per_env)
+    if need > budget:
+        raise ValueError(
+            f"num_envs={n} needs about {need / 2**30:.3g} GiB ({int(bytes_per_env)} bytes per env: its state, observation, "
+            f"spaces, generator and one step's work arrays), above the budget of {budget / 2**30:.3g} GiB "
+            f"({MEMORY_FRACTION:g} of this machine's RAM: envs.task.memory_budget); at most "
+            f"{budget // int(bytes_per_env)} envs"
+        )
+    return n
+
+
+def check_options(*, case, plan, action_mode, integrator, integrators, hold, render_mode, render_modes,
+                  env: str = ENV_ID) -> Case:
+    """The checks of both envs on the options that are not numbers (``Task.build`` checks those): the loaded case.
+
+    Raises:
+        ValueError: an unknown action mode, integrator preset, hold or render mode, ``"human"`` without a display,
+            a case or plan of another type, or a case that ``load_case`` refuses.
+    """
+    check_modes(action_mode=action_mode, integrator=integrator, integrators=integrators, hold=hold)
+    check_render_mode(render_mode, render_modes, env=env)
+    check_plan(plan)
+    return check_case(case)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -185,20 +384,32 @@ class Task:
 
     # --- action, reward ------------------------------------------------------------------------
     def check_action(self, action, *, shape: tuple[int, ...], names: list[str]) -> np.ndarray:
-        """The action as float64 of the given shape ((8,) or (N, 8)).
+        """The action as float64 of the given shape ((8,) or (N, 8)), checked the same way in both envs.
 
         Raises:
-            ValueError: another shape, a NaN or infinite entry, or an entry outside [-1, 1].
+            ValueError: not an array of real numbers (a bool, complex, str or object dtype, or a ragged sequence),
+                another shape, a NaN or infinite entry, or an entry outside [-1, 1]; the message names the
+                entries (env index and joint).
         """
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != tuple(shape):
-            raise ValueError(f"{ENV_ID}: action must have shape {tuple(shape)} (joints {names}), got {a.shape}")
+        shape = tuple(shape)
+        try:
+            raw = np.asarray(action)
+        except (ValueError, TypeError) as exc:  # a ragged nesting
+            raise ValueError(f"{ENV_ID}: action must be an array of shape {shape} (joints {names}), got "
+                             f"{type(action).__name__} that is not one: {exc}") from None
+        if raw.dtype.kind not in "iuf":
+            raise ValueError(f"{ENV_ID}: action must be real numbers (an integer or floating dtype, not bool, complex, "
+                             f"str or object), got dtype {raw.dtype}")
+        if raw.shape != shape:
+            raise ValueError(f"{ENV_ID}: action must have shape {shape} (joints {names}), got {raw.shape}")
+        a = np.asarray(raw, dtype=np.float64)
         if not np.all(np.isfinite(a)):
-            bad = np.argwhere(~np.isfinite(a)).ravel().tolist()
-            raise ValueError(f"{ENV_ID}: action has non-finite entries (NaN or inf) at indices {bad}: {a}")
+            bad = ~np.isfinite(a)
+            raise ValueError(f"{ENV_ID}: action has non-finite entries (NaN or inf) at {_entries(bad, names)}: "
+                             f"{a[bad][:_SHOWN]}")
         bad = np.abs(a) > 1.0
         if bad.any():
-            raise ValueError(f"{ENV_ID}: action outside [-1, 1] at indices {np.argwhere(bad).ravel().tolist()}: {a[bad]} "
+            raise ValueError(f"{ENV_ID}: action outside [-1, 1] at {_entries(bad, names)}: {a[bad][:_SHOWN]} "
                              "(scale is torque_limit)")
         return a
 
@@ -240,6 +451,19 @@ class Task:
         return ""
 
 
+_SHOWN = 8  # entries a message lists
+
+
+def _entries(mask: np.ndarray, names: list[str]) -> str:
+    """The entries of mask named: "indices [1, 3] (joints H3, H6)" of one action, "env 0 joint H2, ..." of a batch."""
+    idx = np.argwhere(mask)
+    more = f" and {len(idx) - _SHOWN} more" if len(idx) > _SHOWN else ""
+    if mask.ndim == 1:
+        cols = idx[:_SHOWN, 0].tolist()
+        return f"indices {cols} (joints {', '.join(names[j] for j in cols)}){more}"
+    return ", ".join(f"env {i} joint {names[j]} [{i}, {j}]" for i, j in idx[:_SHOWN].tolist()) + more
+
+
 def check_modes(*, action_mode: str, integrator: str, integrators, hold: str) -> None:
     """ValueError for an unknown action mode, integrator preset or hold."""
     check_choice("action_mode", action_mode, ACTION_MODES)
@@ -248,6 +472,7 @@ def check_modes(*, action_mode: str, integrator: str, integrators, hold: str) ->
 
 
 __all__ = [
-    "ACTION_MODES", "ANALYTIC", "ENV_ID", "OBSERVATION_LAYOUT", "OBS_SIZE", "SUCCESS_THRESHOLD", "Task", "check_modes",
-    "check_number",
+    "ACTION_MODES", "ANALYTIC", "ENV_ID", "MEMORY_FRACTION", "OBSERVATION_LAYOUT", "OBS_SIZE", "SUCCESS_THRESHOLD", "Task",
+    "check_case", "check_choice", "check_modes", "check_num_envs", "check_number", "check_options", "check_plan",
+    "check_render_mode", "check_substep", "env_plan", "has_display", "memory_budget",
 ]

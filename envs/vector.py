@@ -9,12 +9,13 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from envs.reference import BatchPlanTracker, PlanTracker, plan_for
+from envs.reference import BatchPlanTracker, PlanTracker
 from envs.task import (
     ANALYTIC,
     CONTROL_DT,
     CTRL_COST_WEIGHT,
     ENV_ID,
+    OBS_SIZE,
     OBSERVATION_LAYOUT,
     RANGE_MARGIN,
     RATE_LIMIT,
@@ -24,13 +25,16 @@ from envs.task import (
     WELD_POS_LIMIT,
     WELD_ROT_LIMIT,
     Task,
-    check_modes,
+    check_num_envs,
+    check_options,
+    check_substep,
+    env_plan,
 )
 from mjdetumble.analytic import batched
 from mjdetumble.analytic import kinematics as K
 from mjdetumble.analytic.initial import initial_state
 from mjdetumble.analytic.state import NU_BASE_ANGULAR, NU_JOINTS
-from mjdetumble.model.cases import Case, load_case
+from mjdetumble.model.cases import Case
 from mjdetumble.model.params import JOINT_NAMES, N_JOINTS, load_model
 from mjdetumble.planning.plan_file import Plan
 
@@ -39,6 +43,29 @@ _STEP_KEYS = ("reward_progress", "reward_ctrl", "reward_termination", "torque", 
 
 
 _MEASURES = ("transverse_fraction", "momentum_angle", "weld_pos", "weld_rot")  # the per-env measures of batched.spin_report
+# (bytes) one env's numpy Generator (PCG64 and its state; 877 bytes measured with tracemalloc)
+RNG_BYTES = 1024
+# (bytes) one env's share of a step's temporaries, the largest measured (peak RSS of one step of 20000 envs, per env):
+# 4.2 kB with the compiled kernel in the torque mode, 45 kB with the numpy kernel, 69 kB in the residual mode
+# (the tracker's tree terms)
+STEP_WORK_BYTES = 72 * 1024
+
+
+def bytes_per_env(n_act: int, n_nu: int, *, residual: bool) -> int:
+    """Estimated bytes one env of the batch allocates: what ``check_num_envs`` multiplies by N.
+
+    The batch state (base position 3, quaternion 4, joint angles, quasi-velocities n_nu), the observation
+    buffer and the batched spaces' bounds and masks, the per-env counters and measures, the residual
+    tracker's hold, the generator (``RNG_BYTES``) and a step's work arrays (``STEP_WORK_BYTES``).
+    """
+    f8 = 8
+    state = (3 + 4 + N_JOINTS + n_nu) * f8
+    obs = 3 * OBS_SIZE * f8 + 2 * OBS_SIZE  # buffer, Box low/high (float64), bounded_below/above (bool)
+    act = 2 * n_act * 4 + 2 * n_act  # Box low/high (float32), bounded masks
+    per_env = (1 + 1 + 3 + 3 + 1 + len(_MEASURES)) * f8 + 1  # steps, f_prev, L0, L_world, time, measures; autoreset
+    tracker = (1 + n_act) * f8 if residual else 0
+    return state + obs + act + per_env + tracker + RNG_BYTES + STEP_WORK_BYTES
+
 
 class DualArmDetumbleVectorEnv(VectorEnv):
     """N copies of ``DualArmDetumble-v0`` stepped together on the analytic closed-chain model.
@@ -50,7 +77,7 @@ class DualArmDetumbleVectorEnv(VectorEnv):
     torque cost, termination penalty), the starting state and its ``tumble_noise``, termination (in the
     same order, without MuJoCo warnings) and truncation after (T + coast) / control_dt steps, and
     ``info["is_success"]``. The physics is that of the single env's ``integrator="analytic"`` preset:
-    nu_dot = h + B u with the torques held over the control period, RK4 sub-steps of at most ``substep``
+    nu_dot = h + B u with the torques held over the control period, RK4 sub-steps of ``substep``
     seconds, each followed by the closure projection (``mjdetumble.analytic.batched``).
 
     Batched conventions (Gymnasium 1.x):
@@ -71,21 +98,33 @@ class DualArmDetumbleVectorEnv(VectorEnv):
       observation kept, progress 0); one whose closure projection fails terminates with ``"weld"``.
 
     Args:
-        num_envs: N.
+        num_envs: N, a positive int (no bool, no float) whose memory estimate fits the budget: N times
+            ``bytes_per_env`` (about 76 kB an env: state, observations, spaces, generator, a step's work arrays)
+            at most ``envs.task.memory_budget()`` (``envs.task.MEMORY_FRACTION`` = half of the machine's RAM).
         case, plan, action_mode, torque_limit, control_dt, coast, tumble_noise, ctrl_cost_weight,
         termination_penalty, range_margin, remaining_range, rate_limit, weld_pos_limit, weld_rot_limit,
-        hold: as in the single env (the residual mode runs the paper's tracker on every env).
+        hold: as in the single env, checked by the same code (``envs.task``; the residual mode runs the paper's
+            tracker on every env). A given ``plan`` is checked against the case in every action mode.
         integrator: only ``"analytic"`` (MuJoCo presets: ``make_vec(..., vectorization_mode="sync")``).
-        substep: largest RK4 sub-step, s (0.05: 2.7e-4 rad against MuJoCo over 2 s).
+        substep: the RK4 sub-step, s: a finite number > 0, at most ``control_dt``, dividing it into whole
+            sub-steps (0.05, 0.025: 2.7e-4 rad against MuJoCo over 2 s at control_dt 0.1). None (default): the
+            largest that is at most ``batched.SUBSTEP`` = 0.05 s, i.e. ceil(control_dt / 0.05) equal sub-steps.
         render_mode: only None (no rendering; render env 0 of the single ``"analytic"`` env instead).
 
     Raises:
-        ValueError: an option the single env rejects, another integrator, or a render mode.
+        ValueError: an option the single env rejects (the same checks, ``envs.task.check_options`` and
+            ``Task.build``; ``PlanError`` and ``CaseError`` are ValueErrors), another integrator, a render mode,
+            a bad ``num_envs`` or one above the memory budget (the estimate in the message), or a bad ``substep``.
 
     The applied torque is clipped at the case's joint-torque limit (``[limits]``) by the single env's
     rule (``envs.task.Task.limit_torque``), and ``torque_limit`` may not exceed that limit.
 
-    Version history: v0 (issue 17), the single env's v0 (issue 20: the torque clip and ``saturated``).
+    Version history: v0 (issue 17), the single env's v0 (issue 20: the torque clip and ``saturated``). Issue 27: the
+    single env's option and action checks, shared (``envs.task``): a given plan of another case refused in the torque
+    mode too, bool/complex actions refused, ``num_envs`` bounded by a memory estimate; one change of meaning:
+    ``substep`` is now the sub-step itself and must divide ``control_dt`` (before, it was the largest sub-step, so
+    0.03 s at control_dt 0.1 ran four of 0.025 s; now refused, the message says why). Its default None gives the same
+    sub-steps as the former default 0.05, bit for bit.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -110,16 +149,15 @@ class DualArmDetumbleVectorEnv(VectorEnv):
         weld_pos_limit: float = WELD_POS_LIMIT,
         weld_rot_limit: float = WELD_ROT_LIMIT,
         hold: str = "predictive",
-        substep: float = batched.SUBSTEP,
+        substep: float | None = None,
         render_mode: str | None = None,
     ):
-        check_modes(action_mode=action_mode, integrator=integrator, integrators={ANALYTIC: None}, hold=hold)
-        if render_mode is not None:
-            raise ValueError(f"{ENV_ID} batched: render_mode must be None, got {render_mode!r}")
-        if isinstance(num_envs, bool) or not (isinstance(num_envs, int) and num_envs >= 1):
-            raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
+        # the single env's checks (envs.task), then the batch's own: num_envs and substep
+        num_envs = check_num_envs(num_envs)
+        self.case: Case = check_options(case=case, plan=plan, action_mode=action_mode, integrator=integrator,
+                                        integrators={ANALYTIC: None}, hold=hold, render_mode=render_mode,
+                                        render_modes=type(self).metadata["render_modes"], env=f"{ENV_ID} batched")
         self.num_envs, self.render_mode = num_envs, None
-        self.case = case if isinstance(case, Case) else load_case(case)
         self.model = load_model()
         self.state0 = initial_state(self.model, self.case)
         self.task = Task.build(self.case, self.state0, torque_limit=torque_limit, control_dt=control_dt, coast=coast,
@@ -127,11 +165,15 @@ class DualArmDetumbleVectorEnv(VectorEnv):
                                termination_penalty=termination_penalty, range_margin=range_margin,
                                remaining_range=remaining_range, rate_limit=rate_limit, weld_pos_limit=weld_pos_limit,
                                weld_rot_limit=weld_rot_limit)
-        self.action_mode, self.substep = action_mode, float(substep)
+        self.action_mode = action_mode
         self.control_dt, self.episode_time = self.task.control_dt, self.task.episode_time
+        self.substep = check_substep(substep, self.control_dt, default=batched.SUBSTEP)
+        check_num_envs(num_envs, bytes_per_env(self.case.selected.size, self.state0.nu.size, residual=action_mode == "residual"))
+        # the single env's rule (envs.task.env_plan): a given plan is checked in every action mode
+        plan_, _ = env_plan(self.case, self.model, plan, action_mode, shipped=False)
         self._tracker = None
         if action_mode == "residual":
-            tracker = PlanTracker(self.case, self.model, plan_for(self.case, self.model, plan), hold=hold)
+            tracker = PlanTracker(self.case, self.model, plan_, hold=hold)
             self._tracker = BatchPlanTracker(tracker, num_envs)
         self.single_observation_space = self.task.observation_space()
         self.single_action_space = self.task.action_space()
@@ -207,7 +249,8 @@ class DualArmDetumbleVectorEnv(VectorEnv):
             (observations (N, 33), rewards (N,), terminations (N,), truncations (N,), info).
 
         Raises:
-            ValueError: actions of the wrong shape, with a NaN or infinite entry, or outside [-1, 1].
+            ValueError: actions that are not real numbers (bool, complex, str or object dtype), of the wrong shape,
+                with a NaN or infinite entry, or outside [-1, 1] (the single env's check; the message names env and joint).
         """
         a = self.task.check_action(actions, shape=(self.num_envs, self.case.selected.size), names=self.selected_names)
         reset = self._autoreset.copy()

@@ -30,6 +30,7 @@ from envs.detumble import DualArmDetumbleEnv  # noqa: E402
 from envs.reference import ReferencePolicy  # noqa: E402
 from mjdetumble.model.cases import CaseError  # noqa: E402
 from mjdetumble.planning.plan_file import PlanError  # noqa: E402
+from mjdetumble.studies.jobs.run_checks import parse_given, refuse_given  # noqa: E402
 from mjdetumble.util import flags  # noqa: E402
 from mjdetumble.util.outputs import run_main  # noqa: E402
 
@@ -42,14 +43,16 @@ def _parser() -> argparse.ArgumentParser:
     add("--integrator", default="default", choices=("default", "fast", "analytic"),
         help="physics preset: default (the scene's RK4 at 0.5 ms), fast (RK4 at 2 ms) or analytic (the batched env's model)")
     add("--control-dt", type=flags.positive_float, default=0.1, help="seconds per env step (default 0.1)")
-    add("--coast", type=flags.nonnegative_float, default=0.0, help="seconds simulated after the maneuver (default 0)")
+    add("--coast", type=flags.number(low=0, high=3600), default=0.0,
+        help="seconds simulated after the maneuver, at most an hour (the tracker's bound; default 0)")
     add("--action-mode", default="torque", choices=("torque", "residual"), help="torque (default) or residual on the tracker")
     add("--torque-limit", type=flags.positive_float, default=10.0, help="N m at |action| = 1 (default 10)")
     add("--tumble-noise", type=flags.fraction, default=0.0,
         help="relative spread of the initial tumble, in [0, 1] (default 0: the case's start)")
     add("--seed", type=flags.seed, default=0, help="seed of the resets and of the random actions (default 0)")
-    add("--video", type=flags.output_file, help="render the reference episode into this MP4")
-    add("--fps", type=flags.positive_float, default=30.0, help="video frames per second (default 30; one frame per env step)")
+    add("--video", type=flags.video_file, help="render the reference episode into this MP4")
+    add("--fps", type=flags.number(low=0, low_open=True, high=120), default=30.0,
+        help="video frames per second, at most 120 (default 30; one frame per env step)")
     add("--fidelity", action="store_true", help="instead: compare the batched analytic env with the MuJoCo env")
     return ap
 
@@ -95,8 +98,16 @@ def _fidelity(args) -> int:
     return 0
 
 
+# what --fidelity ignores: it compares the two envs on a fixed input of its own
+_EPISODE_ONLY = ("plan", "integrator", "control_dt", "coast", "action_mode", "torque_limit", "tumble_noise", "video", "fps")
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    ap = _parser()
+    args, given = parse_given(ap, argv)
+    refuse_given(ap, given, ("fps",), allowed=args.video is not None, why="the video's, given without --video")
+    refuse_given(ap, given, _EPISODE_ONLY, allowed=not args.fidelity,
+                 why="options of the episodes, given with --fidelity (it compares the envs on a fixed input)")
     if args.fidelity:
         return _fidelity(args)
     kwargs = dict(

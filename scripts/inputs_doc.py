@@ -13,12 +13,14 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", type=flags.output_file, default=Path(__file__).resolve().parents[1] / "docs" / "inputs.md",
                     help="where to write (default docs/inputs.md)")
-    ap.add_argument("--check", action="store_true", help="only compare; exit 1 if the file differs")
+    ap.add_argument("--check", action="store_true", help="only compare; exit 3 if the file differs")
     args = ap.parse_args(argv)
     if args.check:
-        same = args.out.is_file() and args.out.read_text() == inputs_doc.render()
+        if not args.out.is_file():
+            ap.error(f"argument --out: {args.out} does not exist (--check compares an existing page)")
+        same = args.out.read_text() == inputs_doc.render()
         print(f"{args.out}: {'current' if same else 'STALE: run python scripts/inputs_doc.py'}")
-        return 0 if same else 1
+        return 0 if same else 3  # util.exits.MISSED
     print(f"wrote {inputs_doc.write(args.out)}")
     return 0
 

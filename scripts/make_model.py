@@ -7,9 +7,10 @@ import sys
 
 from mjdetumble.model.cases import load_case
 from mjdetumble.model.params import load_model
+from mjdetumble.model.schema import SchemaError
 from mjdetumble.sim.assets import ASSETS_DIR
 from mjdetumble.sim.mjcf import HOME_CASE, generate
-from mjdetumble.util import flags
+from mjdetumble.util import exits, flags
 from mjdetumble.util.atomic import atomic_write_text
 from mjdetumble.util.outputs import run_main
 
@@ -19,14 +20,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--model", type=flags.input_file, help="model TOML (default: the packaged model.toml)")
     parser.add_argument("--home-case", default=HOME_CASE, help="case whose initial state is qpos0 and keyframe 'home'")
     parser.add_argument("--out", type=flags.output_dir, default=ASSETS_DIR, help="output folder (default: assets/)")
-    parser.add_argument("--check", action="store_true", help="only check that the files are up to date")
+    parser.add_argument("--check", action="store_true", help="only check that the files are up to date (exit 3 if not)")
     args = parser.parse_args(argv)
-    files = generate(load_model(args.model), load_case(args.home_case))
+    try:  # a bad model or case file: one line naming the flag, nothing written
+        flag = "--model"
+        model = load_model(args.model)
+        flag = "--home-case"
+        files = generate(model, load_case(args.home_case))
+    except SchemaError as exc:
+        print(f"error: {flag}: {exc}", file=sys.stderr)
+        return exits.BAD_INPUT
     stale = [n for n, text in files.items() if not (args.out / n).is_file() or (args.out / n).read_text() != text]
     if args.check:
         for n in stale:
             print(f"out of date: {args.out / n}")
-        return 1 if stale else 0
+        return exits.MISSED if stale else exits.DONE
     args.out.mkdir(parents=True, exist_ok=True)
     for name, text in files.items():
         atomic_write_text(args.out / name, text)

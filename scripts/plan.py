@@ -13,8 +13,11 @@ Examples:
     python scripts/plan.py --case-file out/captures/capture_s0_case2_000.toml   # a capture: auto start
     python scripts/plan.py --case-file out/captures/capture_s0_case2_001.toml --hold-test
 
-Exit codes: 0 planned (goal reached within the torque limit), 2 bad input (nothing written), 3 no plan
-(auto start: one line 'no plan: <category>: ...', nothing written; otherwise: over the torque limit).
+Exit codes (docs/inputs.md, "Exit codes"): 0 planned (goal reached within the torque limit and the range; written
+at --out); 2 bad input (nothing written); 3 target missed: the goal not reached or the torque limit exceeded (written
+only as <out stem>.unconverged.json, which no run accepts), an auto start with no plan (one line 'no plan:
+<category>: ...', nothing written), or with --hold-test a capture that cannot be held; 1 a plan that could not be
+written (a non-finite result).
 """
 
 from __future__ import annotations

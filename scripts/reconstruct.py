@@ -65,8 +65,13 @@ def main(argv=None) -> int:
             flags.input_file(str(report))
             flags.output_file(str(args.model_file))
             print(apply_candidate(report, args.apply, args.model_file))
-        except (argparse.ArgumentTypeError, ValueError, KeyError) as exc:
-            raise SystemExit(f"reconstruct.py --apply: {exc}") from None
+        except (argparse.ArgumentTypeError, ValueError) as exc:
+            print(f"error: --apply: {exc}", file=sys.stderr)
+            return 2
+        except (KeyError, TypeError, IndexError) as exc:
+            print(f"error: --apply: {report} holds no candidate {args.apply} of a reconstruction report "
+                  f"({type(exc).__name__}: {exc})", file=sys.stderr)
+            return 2
         return 0
     reconstruct(**vars(args))
     return 0

@@ -25,6 +25,7 @@ import sys
 from pathlib import Path
 
 from mjdetumble import reproduce
+from mjdetumble.studies.jobs.run_checks import parse_given, refuse_given
 from mjdetumble.util import flags
 from mjdetumble.util.outputs import run_main
 
@@ -40,7 +41,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="steps run at once (default: 2, or 1 on a single core)")
     ap.add_argument("--force", action="store_true", help="ignore the cache: redo every step")
     ap.add_argument("--list", action="store_true", help="print the steps and their commands, run nothing")
-    args = ap.parse_args(argv)
+    args, given = parse_given(ap, argv)
+    refuse_given(ap, given, ("force", "docs", "jobs"), allowed=not args.list,
+                 why="options of a run, given with --list (it prints the steps and runs nothing)")
     mode = "quick" if args.quick else "full"
     if args.list:
         work = args.out.resolve() / mode

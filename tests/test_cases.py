@@ -42,9 +42,9 @@ def test_unknown_case_name():
         (lambda d: d.__setitem__("selected_rate", d["selected_rate"][:7]), "must have 8 entries"),
         (lambda d: d["selected_angle"].__setitem__(2, float("nan")), r"'selected_angle\[2\]' must be finite"),
         (lambda d: d["base_angular_velocity"].__setitem__(0, float("inf")), r"'base_angular_velocity\[0\]' must be finite"),
-        (lambda d: d.__setitem__("duration", 0.0), r"'duration' = 0.0 is outside \(0, 3600\] s"),
+        (lambda d: d.__setitem__("duration", 0.0), r"'duration' = 0.0 is outside \[1, 3600\] s"),
         (lambda d: d.__setitem__("duration", -5.0), r"'duration' = -5.0 is outside"),
-        (lambda d: d.__setitem__("range_deg", 0.0), r"'range_deg' = 0.0 is outside \(0, 90\) deg"),
+        (lambda d: d.__setitem__("range_deg", 0.0), r"'range_deg' = 0.0 is outside \[1, 90\) deg"),
         (lambda d: d["selected"].append("H5"), "got 9: that over-constrains"),
         (lambda d: d["selected"].pop(), "got 7: that under-constrains"),
         (lambda d: d.__setitem__("remaining", ["H5"]), "must be the other six joints"),
@@ -87,7 +87,7 @@ def test_overrides_make_a_new_case_with_its_own_digest():
     assert with_overrides(c, duration=20.0).digest == v.digest
     w = with_overrides(c, range_deg=20.0)
     assert np.isclose(w.range_rad, np.radians(20.0)) and w.digest not in (c.digest, v.digest)
-    with pytest.raises(CaseError, match="positive"):
+    with pytest.raises(CaseError, match=r"duration must lie in \[1, 3600\] s, got -1.0"):
         with_overrides(c, duration=-1.0)
     with pytest.raises(CaseError, match="range"):
         with_overrides(c, range_deg=95.0)

@@ -66,7 +66,9 @@ def test_imports_point_down(path):
 def test_the_library_and_the_tests_never_run_or_import_scripts():
     """Scripts are thin: the library never builds paths to scripts/, and tests import the library instead."""
     offenders = []
-    exempt = ("test_layers.py", "codebase.py")  # codebase.py measures the scripts (their imports), never runs them
+    # codebase.py measures the scripts (their imports), never runs them; test_bad_inputs.py lists them to check that
+    # its table has rows for every script (it calls the jobs' main, and a script's own main where it has no job)
+    exempt = ("test_layers.py", "codebase.py", "test_bad_inputs.py")
     for p in _modules("mjdetumble") + _modules("tests"):
         tree = ast.parse(p.read_text())
         for node in ast.walk(tree):

@@ -21,7 +21,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _shipped(name="case1") -> dict:
-    return json.loads(shipped_plan_path(name).read_text())
+    """A shipped plan's content without its checksum (so that an edit reaches the field's own check)."""
+    d = json.loads(shipped_plan_path(name).read_text())
+    d.pop("checksum")
+    return d
 
 
 def _write(tmp_path, d) -> Path:
@@ -145,7 +148,7 @@ def test_tracking_and_fuel_use_the_one_cost_check(model, case1, tmp_path):
     p.cost = 1e-30
     with pytest.raises(PlanError, match=r"^plan x.json: its recorded cost J = 1e-30 differs from its re-evaluation"):
         check_recorded_cost(p, case=case1, model=model, where="plan x.json")
-    d = json.loads(shipped_plan_path("case1").read_text())
+    d = _shipped("case1")
     d["cost"] = 1e-30
     (tmp_path / "x.json").write_text(json.dumps(d))
     with pytest.raises(PlanError, match=r"its recorded cost J = 1e-30 differs from its re-evaluation"):
@@ -231,9 +234,9 @@ def test_the_plan_job_refuses_before_any_work(tmp_path, capsys, options, message
     "options, message",
     [
         (dict(seeds=[-1]), r"--seeds: must be >= 0"),
-        (dict(seeds=[1, 1]), r"--seeds: give at least one, each once"),
+        (dict(seeds=[1, 1]), r"--seeds: each value at most once, got 1 twice"),
         (dict(seeds=[]), r"--seeds: needs at least one value"),
-        (dict(methods=["gn", "gn"]), r"--methods: give at least one, each once"),
+        (dict(methods=["gn", "gn"]), r"--methods: each value at most once, got gn twice"),
         (dict(methods=["newton"]), r"--methods: must be one of \['gn', 'pso'\], got 'newton'"),
         (dict(pso_max_iter=0), r"--pso-max-iter: must be > 0"),
         (dict(pso_max_iter=True), r"--pso-max-iter: must be an integer"),
@@ -275,8 +278,8 @@ def scripts():
         ("plan", ["--seed", "x"], "argument --seed: must be an integer"),
         ("plan", ["--global-restarts", "-1"], "argument --global-restarts: must be >= 0"),
         ("plan", ["--torque-limit", "inf"], "argument --torque-limit: must be finite"),
-        ("plan", ["--duration", "0"], "argument --duration: must be > 0"),
-        ("plan", ["--range-deg", "-3"], "argument --range-deg: must be > 0"),
+        ("plan", ["--duration", "0"], "argument --duration: must be >= 1"),
+        ("plan", ["--range-deg", "-3"], "argument --range-deg: must be >= 1"),
         ("plan", ["--start-term", "0"], "argument --start-term: must be > 0"),
         ("plan", ["--out", "{tmp}"], "argument --out: "),
         ("plan", ["--figures", "{tmp}/afile"], "argument --figures: "),
@@ -311,11 +314,11 @@ def test_script_flags_are_usage_errors(tmp_path, capsys, scripts, script, args, 
     assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]  # nothing written
 
 
-def test_reconstruct_apply_without_a_report_fails_cleanly(tmp_path, scripts):
+def test_reconstruct_apply_without_a_report_fails_cleanly(tmp_path, scripts, capsys):
     model_file = tmp_path / "model.toml"
     model_file.write_text("x = 1\n")
-    with pytest.raises(SystemExit, match="reconstruct.py --apply: .*r.json does not exist"):
-        scripts["reconstruct"].main(["--out", str(tmp_path / "r"), "--apply", "0", "--model-file", str(model_file)])
+    assert scripts["reconstruct"].main(["--out", str(tmp_path / "r"), "--apply", "0", "--model-file", str(model_file)]) == 2
+    assert re.search(r"^error: --apply: .*r.json does not exist\n$", capsys.readouterr().err)  # exit 2: bad input
     assert model_file.read_text() == "x = 1\n"
 
 

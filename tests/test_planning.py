@@ -157,11 +157,14 @@ def test_plan_file_is_the_format_and_the_problem_checks_against_it():
 
 def test_plan_job_writes_the_plan_and_returns_the_exit_code(tmp_path, capsys):
     """The job of scripts/plan.py, called as the library: str paths, the printed summary, exit 0 at the goal."""
+    from mjdetumble.planning.plan_file import unconverged_path
     from mjdetumble.studies.jobs.plan import run
 
     out = tmp_path / "p.json"
     code = run(case="1", out=str(out), dt=1.0, no_figures=True)
     printed = capsys.readouterr().out
-    p = load_plan(out)
-    assert code == (0 if p.cost < 1e-8 else 2) and p.method == "gn" and p.rollout_dt == 1.0
-    assert printed.startswith("planning case1") and f"-> {out}" in printed
+    written = out if out.exists() else unconverged_path(out)  # a plan that missed the goal: only under that name
+    p = load_plan(written)
+    assert code == (0 if p.cost < 1e-8 else 3) and p.method == "gn" and p.rollout_dt == 1.0
+    assert out.exists() == (code == 0) and unconverged_path(out).exists() == (code == 3)
+    assert printed.startswith("planning case1") and f"-> {written}" in printed

@@ -181,6 +181,41 @@ def test_dask_local_cluster_gives_the_process_pool_results(model, short, plan_sh
     assert sw_dask.summary == serial.summary
 
 
+def _dies_once(flag: str, spec):
+    """A trial whose worker dies (os._exit, as a killed process) the first time it runs trial 1 of 0.03."""
+    import os
+
+    from mjdetumble.studies.robustness.trial import run_spec
+
+    if spec.trial == 1 and spec.error == 0.03 and not os.path.exists(flag):
+        open(flag, "w").close()
+        os._exit(1)
+    return run_spec(spec)
+
+
+@pytest.mark.slow
+def test_a_killed_dask_worker_is_survived_with_the_same_records(model, short, plan_short, options, serial, tmp_path):
+    """Issue 27: a Dask worker dies mid-sweep; the scheduler reruns its trial elsewhere and the records are the serial's."""
+    import functools
+
+    distributed = pytest.importorskip("distributed")
+    cloudpickle = pytest.importorskip("cloudpickle")
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the workers cannot import the tests
+    from mjdetumble.studies.robustness.sweep import run_trials
+    from mjdetumble.studies.robustness.trial import TrialSpec
+
+    specs = [TrialSpec(short, plan_short, model, options, e, k, _SEED, True) for e in _ERRORS for k in range(2)]
+    flag = tmp_path / "died"
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with R.Runner(scheduler=cluster.scheduler_address) as dask_runner:
+            records = run_trials(dask_runner, specs, None, run=functools.partial(_dies_once, str(flag)))
+    assert flag.exists()  # a worker did die
+    histories = [r.pop("history") for r in records]
+    assert R.comparable(records) == R.comparable(serial.records)
+    for rec, h in zip(records, histories, strict=True):
+        np.testing.assert_array_equal(h["omega_s"], serial.histories[R.history_key(rec["error"], rec["trial"])]["omega_s"])
+
+
 def test_scheduler_without_dask_is_a_clear_error(monkeypatch):
     monkeypatch.setitem(sys.modules, "distributed", None)
     with pytest.raises(R.RobustnessError, match=r"pip install -e '\.\[cluster\]'"):

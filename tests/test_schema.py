@@ -44,7 +44,7 @@ def _refused(edit, pattern):
         # non-finite and out-of-range numbers
         (lambda d: d["base_angular_velocity"].__setitem__(0, 1e308), r"'base_angular_velocity\[0\]' = 1e\+308 is outside"),
         (lambda d: d["selected_angle"].__setitem__(0, 1e308), r"'selected_angle\[0\]' = 1e\+308 is outside"),
-        (lambda d: d.__setitem__("range_deg", 90.0), r"'range_deg' = 90.0 is outside \(0, 90\)"),
+        (lambda d: d.__setitem__("range_deg", 90.0), r"'range_deg' = 90.0 is outside \[1, 90\)"),
         (lambda d: d["pso"].__setitem__("particles", 1), r"\[pso\]\.particles = 1 is outside \[2, 10000\]"),
         (lambda d: d["pso"].__setitem__("goal", 0.0), r"\[pso\]\.goal = 0.0 is outside \(0, 1\)"),
         (lambda d: d["tracker"].__setitem__("kd", float("nan")), r"\[tracker\]\.kd must be finite"),
@@ -147,7 +147,7 @@ def test_model_schema_refuses(tmp_path, edit, pattern):
 def test_model_file_errors_name_the_file(tmp_path):
     from mjdetumble.model.params import ModelFileError, load_model
 
-    with pytest.raises(ModelFileError, match="cannot be read"):
+    with pytest.raises(ModelFileError, match="model file .*none.toml does not exist"):
         load_model(tmp_path / "none.toml")
     (tmp_path / "bad.toml").write_text("[bodies\n")
     with pytest.raises(ModelFileError, match=r"bad.toml: not valid TOML"):

@@ -328,7 +328,9 @@ def test_interrupted_robustness_and_crossval_leave_the_old_folder_whole(tmp_path
     with pytest.raises(KeyboardInterrupt):
         crossval_job.run(**{**_QUICK_CV, "no_figure": False}, json=cv / "report.json", out=cv)
     assert _listing(cv) == old
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["cv", "rb"]
+    # nothing else written, but the sweep's finished trial is kept for --resume (issue 27 item 7)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".rb.resume", "cv", "rb"]
+    assert sorted(p.name for p in (tmp_path / ".rb.resume").iterdir()) == ["e0.01_k000.json", "fingerprint.json"]
 
 
 def test_sigterm_ends_track_with_one_line_and_status_143(tmp_path):

@@ -190,6 +190,7 @@ def test_perturbation_changes_the_plant_only(model, case1, plan1):
     for i, name in enumerate(plant.body_id):
         assert plant.mj.body_mass[plant.body_id[name]] == pytest.approx(run.plant_model.mass[i], rel=1e-12)
     assert m["tracking_error_deg_s"] > 0 and np.isfinite(m["transverse_fraction"])
+    assert m["inertia_error"] == 0.03 and 0.0 < m["plant_inertia_error_max"] <= 0.03  # asked for, and drawn
 
 
 # --- options and video ----------------------------------------------------------------------------
@@ -339,3 +340,34 @@ def test_the_start_phase_controls_faster_and_keeps_the_later_grid(model, case1, 
     assert start_phase(tracking.TrackOptions(control_dt=0.001), timestep=ts)["start_control_dt_s"] == pytest.approx(0.001)
     off = schedule(setup.reference, tracking.TrackOptions(stop_time=3.0, start_control_s=0.0), timestep=ts)
     np.testing.assert_allclose(np.diff(off.steps[off.control] * ts), 0.01, atol=1e-12)
+
+
+# --- issue 27: metrics record what ran, not what was asked --------------------------------------------------------
+def test_metrics_record_the_control_phases_that_ran(model, case1, plan1, first_seconds, locked):
+    """Each phase's period and the start window as scheduled and cut at the run's end; None for a phase that did not run."""
+    from mjdetumble.studies.tracking.options import phases_run
+
+    m = first_seconds.metrics  # 3 s of the defaults: 500 Hz for 2 s, then 100 Hz; no lock, no coast
+    assert (m["start_control_dt_s"], m["start_control_s"], m["control_dt_s"]) == pytest.approx((0.002, 2.0, 0.01))
+    assert m["lock_control_dt_s"] is None and m["coast_s"] == 0.0 and m["plant_inertia_error_max"] == 0.0
+    m = locked.metrics  # 5 s maneuver, then 4 s locked
+    assert m["lock_control_dt_s"] == pytest.approx(0.05) and m["coast_s"] == pytest.approx(4.0)
+    assert m["control_dt_s"] == pytest.approx(0.01) and 0 < m["start_control_s"] < 5.0
+    # --control-dt 0.5 --until 1: what ran is the start phase's first second at 500 Hz, never the 2 Hz period
+    run = tracking.run_case(case1, plan1, model=model, options=tracking.TrackOptions(control_dt=0.5, stop_time=1.0))
+    m = run.metrics
+    assert (m["start_control_dt_s"], m["start_control_s"]) == pytest.approx((0.002, 1.0))
+    assert m["control_dt_s"] is None and m["lock_control_dt_s"] is None and m["coast_s"] == 0.0
+    t = run.result.t
+    assert t[-1] == pytest.approx(1.0)
+    # the schedule's numbers, not the options': a 2.3 s start phase at --control-dt 0.5 runs 2.5 s (whole periods)
+    ts = 0.0005
+    ran = phases_run(tracking.TrackOptions(control_dt=0.5, start_control_s=2.3), timestep=ts, n_maneuver=120_000,
+                     n_end=240_000)
+    assert ran == pytest.approx({"start_control_dt_s": 0.002, "start_control_s": 2.5, "control_dt_s": 0.5,
+                                 "lock_control_dt_s": 0.05, "coast_s": 60.0})
+    # a start period slower than control_dt runs at control_dt; no start phase: none recorded
+    ran = phases_run(tracking.TrackOptions(control_dt=0.001), timestep=ts, n_maneuver=120_000, n_end=120_000)
+    assert ran["start_control_dt_s"] == pytest.approx(0.001) and ran["lock_control_dt_s"] is None
+    ran = phases_run(tracking.TrackOptions(start_control_s=0.0), timestep=ts, n_maneuver=120_000, n_end=120_000)
+    assert ran["start_control_dt_s"] is None and ran["start_control_s"] == 0.0 and ran["control_dt_s"] == pytest.approx(0.01)

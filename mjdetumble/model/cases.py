@@ -14,6 +14,7 @@ import numpy as np
 
 from mjdetumble.model.params import JOINT_NAMES, N_JOINTS
 from mjdetumble.model.schema import Field, SchemaError, Table
+from mjdetumble.util.flags import UnreadableFile, read_text
 
 
 class CaseError(SchemaError):
@@ -34,6 +35,16 @@ AUTO = "auto"  # [trajectory].start: the planner chooses the family (planning.ca
 # travel far more (+-170 deg is common), and the capture suite's range-limited captures need 30-60 deg
 # (docs/planning.md, "Captures")
 AUTO_MAX_RANGE_DEG = 85.0
+# (deg) the smallest joint half-range of a case [choice]. The joints must turn the system's principal axes onto the
+# angular momentum: the paper's cases use 15 and 30 deg with the momentum 15 and 24 deg off the major axis, and the
+# capture planner skips ranges below half that angle (planning.capture, skip_below). Measured (plan.py --range-deg,
+# Case 1, gn, seed 0, 130-140 s each): at 3 deg the planner stops at J = 4.1e-2, at 1 deg at J = 9.9e-2 (goal 1e-8);
+# below 1 deg a plan only drives the joints ever faster (range_deg = 1e-12: a 2.9e14 N m plan after 85 s).
+RANGE_MIN_DEG = 1.0
+# (s) the shortest maneuver [choice]: the joint torques grow as 1/T^2 (Case 1's 60 s plan needs 5.4 N m, in 1 s it
+# would need 19 kN m, far over the tens to hundreds of N m of a space-manipulator joint), and a shorter maneuver is
+# over before the fastest brake the hold test tries (1 s, planning.hold.BRAKE_TIMES)
+DURATION_MIN_S = 1.0
 START_MODES = ("natural", "rest", "brake", AUTO)  # the trajectory family's start (see TRAJECTORY_SCHEMA)
 TRAJECTORY_DEFAULTS = {"start": "natural", "start_term_s": 12.0}
 
@@ -78,13 +89,16 @@ TRAJECTORY_SCHEMA = Table("trajectory", (
 ), doc="The trajectory family (docs/planning.md); a plan is only valid in the family it was made in.")
 CASE_SCHEMA = Table("case file", (
     Field("description", "string", "", "one line for people", ""),
-    Field("duration", "number", "s", "maneuver time tf - t0 (the paper: 60 s; over an hour is a unit typo)",
-          low=0, high=3600, low_open=True),
-    Field("range_deg", "number", "deg", "half-range of every selected joint about its initial angle",
-          low=0, high=90, low_open=True, high_open=True),
+    Field("duration", "number", "s", "maneuver time tf - t0 (the paper: 60 s; over an hour is a unit typo; at least "
+          f"{DURATION_MIN_S:g} s [choice]: the joint torques grow as 1/T^2, in 1 s 3600 times a 60 s plan's, and a "
+          "shorter maneuver is over before the hold test's fastest brake)", low=DURATION_MIN_S, high=3600),
+    Field("range_deg", "number", "deg", "half-range of every selected joint about its initial angle (at least "
+          f"{RANGE_MIN_DEG:g} deg [choice]: the joints must turn the principal axes onto the momentum, 15 and 24 deg "
+          "apart in the paper's cases, which use 15 and 30 deg; Case 1 at 1 deg ends at J = 0.099; a range of 1e-12 deg "
+          "gave a 2.9e14 N m plan)", low=RANGE_MIN_DEG, high=90, high_open=True),
     Field("max_range_deg", "number", "deg", "the widest half-range a plan may use when `range_deg` does not reach the "
           f"goal (absent: `range_deg`, or {AUTO_MAX_RANGE_DEG:g} with the `auto` start; at least `range_deg`)", None,
-          low=0, high=90, low_open=True, high_open=True),
+          low=RANGE_MIN_DEG, high=90, high_open=True),
     Field("selected", "strings", "", "the 8 prescribed joints (H2..H15), independent at t0"),
     Field("selected_angle", "numbers", "rad", "initial angles of the selected joints, in `selected` order",
           length=8, low=-_ANGLE, high=_ANGLE),
@@ -93,7 +107,8 @@ CASE_SCHEMA = Table("case file", (
     Field("remaining", "strings", "", "the other six joints, ascending (optional, checked)", None),
     Field("remaining_guess", "numbers", "rad", "closure start of the remaining joints (picks the closure branch)",
           [0.0] * 6, length=6, low=-_ANGLE, high=_ANGLE),
-    Field("base_angular_velocity", "numbers", "rad/s", "base angular velocity at t0, base frame", length=3,
+    Field("base_angular_velocity", "numbers", "rad/s", "base angular velocity at t0, base frame (it and `selected_rate` "
+          "not all zero: a capture at rest has no angular momentum, so no spin to make uniaxial: J = 0/0)", length=3,
           low=-_RATE, high=_RATE),
     Field("base_linear_velocity", "numbers", "m/s", "base CM velocity at t0, inertial frame (10 m/s: far beyond a "
           "capture)", [0.0, 0.0, 0.0], length=3, low=-10, high=10),
@@ -239,6 +254,9 @@ def case_from_dict(data: dict, *, name: str, source: str = "<dict>") -> Case:
                         f"'range_deg' = {data['range_deg']!r}")
     if tj["start"] != "rest" and not tj["start_term_s"] < data["duration"]:
         raise CaseError(f"{where}: [trajectory].start_term_s = {tj['start_term_s']!r} must be below 'duration'")
+    if not any(data["base_angular_velocity"]) and not any(data["selected_rate"]):
+        raise CaseError(f"{where}: 'base_angular_velocity' and 'selected_rate' are all zero: a capture at rest has no "
+                        "angular momentum, so there is no spin to make uniaxial (J = |omega_perp|^2 / |omega|^2 is 0/0)")
     q = np.array(data["base_attitude"])
     if abs(np.linalg.norm(q) - 1.0) > 1e-9:
         raise CaseError(f"{where}: 'base_attitude' must be a unit quaternion (w, x, y, z), |q| = {np.linalg.norm(q)!r}")
@@ -289,22 +307,24 @@ def with_overrides(case: Case, *, duration: float | None = None, range_deg: floa
     """A variant of a case with another maneuver duration and/or joint range (new name and digest).
 
     Raises:
-        CaseError: a non-positive duration (or one not above the natural start's start term), or a range
-            outside (0, 90) degrees.
+        CaseError: a duration outside the case schema's [DURATION_MIN_S, 3600] s (or not above the natural start's
+            start term), or a range outside its [RANGE_MIN_DEG, 90) degrees.
     """
     name = case.name
     changes = {}
     if duration is not None:
-        if not (math.isfinite(duration) and duration > 0):
-            raise CaseError(f"duration must be positive, got {duration}")
+        f = CASE_SCHEMA.field("duration")
+        if not (math.isfinite(duration) and f.low <= duration <= f.high):
+            raise CaseError(f"duration must lie in [{f.low:g}, {f.high:g}] s, got {duration} ({f.doc})")
         tj = case.trajectory
         if tj.get("start") == "natural" and not tj.get("start_term_s", 0.0) < duration:
             raise CaseError(f"duration {duration:g} s must exceed the start term ({tj['start_term_s']:g} s)")
         changes["duration"] = float(duration)
         name += f"@{duration:g}s"
     if range_deg is not None:
-        if not (math.isfinite(range_deg) and 0 < range_deg < 90):
-            raise CaseError(f"range must be in (0, 90) degrees, got {range_deg}")
+        f = CASE_SCHEMA.field("range_deg")
+        if not (math.isfinite(range_deg) and f.low <= range_deg < f.high):
+            raise CaseError(f"range must be in [{f.low:g}, {f.high:g}) degrees, got {range_deg} ({f.doc})")
         changes["range_rad"] = math.radians(range_deg)
         name += f"@{range_deg:g}deg"
     out = dataclasses.replace(case, name=name, **changes)
@@ -324,12 +344,16 @@ def load_case(name_or_path: str | int | Path) -> Case:
         CaseError: unknown name, unreadable or invalid file.
     """
     key = str(name_or_path)
+    if not key.strip():
+        raise CaseError(f"case {key!r}: an empty name; packaged cases: {packaged_cases()} (or give a .toml path)")
     path = Path(key)
-    if path.suffix == ".toml" or path.exists():
-        if not path.is_file():
-            raise CaseError(f"case file {path} does not exist")
+    if path.suffix == ".toml" or path.exists() or isinstance(name_or_path, Path) or "/" in key:
         try:
-            data = tomllib.loads(path.read_text())
+            text = read_text(path, "case file")
+        except UnreadableFile as exc:
+            raise CaseError(str(exc)) from None
+        try:
+            data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise CaseError(f"case file {path}: not valid TOML: {exc}") from None
         return case_from_dict(data, name=path.stem, source=str(path))

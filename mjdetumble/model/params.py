@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from mjdetumble.model.schema import Field, SchemaError, Table
+from mjdetumble.util.flags import UnreadableFile, read_text
 
 BODY_NAMES: tuple[str, ...] = tuple(f"B{i}" for i in range(1, 17))
 JOINT_NAMES: tuple[str, ...] = tuple(f"H{i}" for i in range(2, 16))
@@ -197,9 +198,9 @@ def load_model(path: str | Path | None = None) -> Model:
         text = resources.files("mjdetumble").joinpath("model/data/model.toml").read_text()
     else:
         try:
-            text = Path(path).read_text()
-        except OSError as exc:
-            raise ModelFileError(f"{where}: cannot be read ({exc.strerror or exc})") from None
+            text = read_text(path, "model file")
+        except UnreadableFile as exc:
+            raise ModelFileError(str(exc)) from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -5,12 +5,17 @@
 planner by name and returns a ``Plan``; ``planned_motion`` rolls a plan out with histories;
 ``finish_plan`` builds a plan's record from a last evaluation; ``load_plan`` reads a plan file
 (``planning.plan_file.read_plan``) and checks it against the problem: the trajectory family the
-case allows, the decision box, and its recorded cost re-evaluated (``check_recorded_cost``).
+case allows, the decision box, its recorded rollout results re-evaluated (``check_recorded_cost``:
+J, omega_s, theta_f) and its recorded torques recomputed (``check_recorded_torques``);
+``resolve_plan``, the plan a run uses, also refuses a plan that missed its target
+(``plan_file.missed_target``: the goal, the torque limit, the range).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import math
 import time
 from pathlib import Path
@@ -32,7 +37,10 @@ from mjdetumble.planning.plan_file import (
     Plan,
     PlanError,
     check_family,
+    check_plan_case,
+    edited_message,
     family_from_spec,
+    missed_target,
     plan_path_for,
     read_plan,
 )
@@ -53,6 +61,15 @@ ROLLOUT_DT = 0.5
 if TYPE_CHECKING:  # the optimizers are loaded when a plan is made, not when one is read and tracked
     from mjdetumble.planning.optimizers import OptProblem, OptResult
 
+# Recorded vs re-evaluated results of a plan file (``check_recorded_cost``, ``check_recorded_torques``). The shipped
+# plans re-evaluate bit for bit; the tolerances leave room for another machine's floating point only.
+OMEGA_RTOL = COST_RTOL  # omega_s per component, relative (as J) ...
+OMEGA_ATOL_SHARE = 1e-9  # ... plus this share of |omega_s| (a component below it enters J as 1e-18, under COST_ATOL)
+THETA_F_ATOL = 1e-12  # (rad) theta_f = the family's final angle of x: algebra, no rollout
+TORQUE_RTOL = 1e-6  # peak and start torques on the check grid, relative (tests/test_shipped_plans.py's) ...
+TORQUE_ATOL = 1e-6  # (N m) ... plus this (a natural start's u(0) is 1e-13 N m: noise; the start criterion is 1e-6)
+_PROFILES: dict[str, object] = {}  # torque profiles recomputed on load, by their inputs (a run loads a plan more than once)
+_PROFILES_MAX = 8
 _A67_BOUND = 30.0  # |a_i6|, |a_i7| at most (dimensionless)
 _PF_BOUND = math.pi  # |P_i(1)| at most, rad
 _CASE_TABLES = {"pso": ("particles", "inertia", "c1", "c2")}  # method -> the case file's [pso] keys that are its options
@@ -341,8 +358,14 @@ def load_plan(
 ) -> Plan:
     """Read a plan file, check it against the plan schema and, when given, against ``case``, ``model`` and the family.
 
-    With both ``case`` and ``model`` the decision vector must lie inside the planning box and the
-    recorded cost is re-evaluated (``check_recorded_cost``: one rollout at the plan's own step).
+    With ``case`` the plan's name, selected joints and duration must be the case's (``plan_file.check_plan_case``).
+    With both ``case`` and ``model`` the decision vector must lie inside the planning box, the recorded results of
+    its rollout are re-evaluated (``check_recorded_cost``: one rollout at the plan's own step; J, omega_s, theta_f),
+    and, for a file without a ``checksum`` (``plan_file.content_checksum``, which ``read_plan`` checks), its
+    recorded torques recomputed (``check_recorded_torques``: one rollout on the check grid, about 2.5 s).
+
+    A plan that missed its target (J at or above the goal, over its torque limit) loads: it is what it says;
+    ``resolve_plan`` (the plan a run uses) refuses it. A range beyond the case's widest is refused here.
 
     Args:
         path: the plan file.
@@ -350,14 +373,15 @@ def load_plan(
         model: the run's model (None: not checked).
         family: the run's trajectory family: ``"case"`` (default: the family the case allows for this plan,
             ``family.plan_family`` at its initial state, checked when ``case`` and ``model`` are given), a ``JointTrajectories``
-            or its ``spec()``, or None (not checked; the cost is then re-evaluated in the plan's own family).
+            or its ``spec()``, or None (not checked; the results are then re-evaluated in the plan's own family).
 
     Raises:
         PlanError: unreadable file, a file that breaks the plan schema (``plan_schema``: the message
-            names the key and the rule), a plan made for another case or model, or in another
-            trajectory family (a plan file without a family, from before families were recorded,
-            counts as another family), a decision vector outside the box, or a recorded cost that
-            is not its re-evaluation.
+            names the key and the rule), a plan made for another case or model (or naming another case, other
+            joints or another duration), or in another trajectory family (a plan file without a family, from
+            before families were recorded, counts as another family), a decision vector outside the box, a range
+            beyond the case's widest, or a recorded result (cost, omega_s, theta_f, torques) that is not its
+            re-evaluation.
     """
     path = Path(path)
     p = read_plan(path, case=case, model=model)
@@ -372,10 +396,25 @@ def load_plan(
             raise PlanError(f"plan {path}: {exc}") from None
     if family is not None:
         check_family(p, family, where=f"plan {path}")
+    if case is not None and p.range_rad > case.widest_range_rad * (1 + 1e-9):
+        raise PlanError(f"plan {path}: its range {math.degrees(p.range_rad):g} deg is beyond case {case.name!r}'s "
+                        f"widest, {math.degrees(case.widest_range_rad):g} deg (range_deg, max_range_deg)")
     if both:
         fam = family if isinstance(family, JointTrajectories) else None
         check_recorded_cost(p, case=case, model=model, family=fam, state=state, where=f"plan {path}")
+        if p.checksum is None:  # a checksum that matches covers them (plan_file.content_checksum)
+            check_recorded_torques(p, case=case, model=model, family=fam, state=state, where=f"plan {path}")
+    if p.checksum_ok is False:  # after the checks that name a field: an edit they did not catch
+        raise PlanError(edited_message(f"plan file {path}"))
     return p
+
+
+def _check_problem(plan_: Plan, case: Case, model: Model, family: JointTrajectories | None,
+                   state: InitialState | None) -> PlanProblem:
+    """The problem a plan's recorded results are re-evaluated in: its step, its family (default: the recorded one)."""
+    if family is None and plan_.family is not None:
+        family = family_from_spec(plan_.family)
+    return PlanProblem(model, case, dt=plan_.rollout_dt, state=state, family=family)
 
 
 def check_recorded_cost(
@@ -387,10 +426,12 @@ def check_recorded_cost(
     state: InitialState | None = None,
     where: str = "the plan",
 ) -> float:
-    """Re-evaluate a plan's cost J (one first-order rollout at its own step) and compare it with the recorded one.
+    """Re-evaluate a plan's rollout (one first-order rollout at its own step) and compare it with what the plan records.
 
     The one definition of this check (issue 16): the tracking metrics and the fuel study copy or
-    decide from the recorded cost, so an edited cost or decision vector must not get through.
+    decide from the recorded cost, so an edited cost or decision vector must not get through. The same
+    rollout gives ``omega_s`` (compared per component to OMEGA_RTOL, plus OMEGA_ATOL_SHARE of its norm), and the
+    family gives ``theta_f`` (to THETA_F_ATOL).
 
     Args:
         plan_: the plan (its case and model digests already checked).
@@ -404,12 +445,11 @@ def check_recorded_cost(
         The re-evaluated J.
 
     Raises:
-        PlanError: x outside the planning box (``PlanProblem.lower`` / ``upper``), or a recorded cost
-            that differs from its re-evaluation beyond COST_RTOL / COST_ATOL.
+        PlanError: x outside the planning box (``PlanProblem.lower`` / ``upper``), a recorded cost
+            that differs from its re-evaluation beyond COST_RTOL / COST_ATOL, or a recorded omega_s or theta_f
+            that differs from its re-evaluation.
     """
-    if family is None and plan_.family is not None:
-        family = family_from_spec(plan_.family)
-    problem = PlanProblem(model, case, dt=plan_.rollout_dt, state=state, family=family)
+    problem = _check_problem(plan_, case, model, family, state)
     out = np.flatnonzero((plan_.x < problem.lower) | (plan_.x > problem.upper))
     if out.size:
         i = int(out[0])
@@ -424,7 +464,126 @@ def check_recorded_cost(
             f"{where}: its recorded cost J = {plan_.cost:.9g} differs from its re-evaluation J = {J:.9g} "
             f"(rollout step {plan_.rollout_dt:g} s): the file was edited; re-plan with scripts/plan.py"
         )
+    ws = omega_principal(run.inertia_f, run.omega_f)[0]
+    tol = OMEGA_RTOL * np.abs(ws) + OMEGA_ATOL_SHARE * np.linalg.norm(ws)
+    # magnitudes per component: without base_x the principal axes' signs are the eigensolver's (another LAPACK may
+    # flip p2 and p3), and J, the uniaxiality, depends on the squares only
+    if not (np.all(np.isfinite(ws)) and np.all(np.abs(np.abs(np.asarray(plan_.omega_s, float)) - np.abs(ws)) <= tol)):
+        raise PlanError(
+            f"{where}: its recorded omega_s = {np.asarray(plan_.omega_s).tolist()} rad/s differs from its re-evaluation "
+            f"{ws.tolist()} (relative {OMEGA_RTOL:g}): the file was edited; re-plan with scripts/plan.py"
+        )
+    th = problem.family.final_angle(plan_.x)
+    if not np.allclose(plan_.theta_f, th, rtol=0.0, atol=THETA_F_ATOL):
+        raise PlanError(
+            f"{where}: its recorded theta_f differs from the family's final angles of x by up to "
+            f"{np.abs(np.asarray(plan_.theta_f) - th).max():.3g} rad: the file was edited; re-plan with scripts/plan.py"
+        )
     return J
+
+
+def check_recorded_torques(
+    plan_: Plan,
+    *,
+    case: Case,
+    model: Model,
+    family: JointTrajectories | None = None,
+    state: InitialState | None = None,
+    where: str = "the plan",
+) -> TorqueProfile | None:
+    """Recompute a plan's torque profile on the check grid and compare it with the torques the plan records.
+
+    ``peak_torque_nm``, ``peak_torque_per_joint_nm`` and ``start_torque_nm`` to TORQUE_RTOL / TORQUE_ATOL; the
+    recorded peak's joint and time must be where the recomputed profile reaches that peak; ``torque_check_dt`` must
+    be the check grid's (``torque.CHECK_DT``); ``torque_transient_s`` within one check step of
+    ``torque.transient_end``. The tracker refuses a plan by these peaks and sizes its fast start phase by the
+    transient, so they are not taken on trust: a file either has a checksum that matches (``plan_file.content_checksum``:
+    edits are detected; plan files are not signed) or has them recomputed here. A plan that records no torques (from
+    before they were recorded) passes: the tracker computes the profile itself.
+
+    Returns:
+        The recomputed profile (None if the plan records no torques).
+
+    Raises:
+        PlanError: a recorded torque field that is not its recomputation.
+    """
+    fields = (plan_.peak_torque_nm, plan_.peak_torque_per_joint_nm, plan_.peak_torque_joint, plan_.peak_torque_time_s,
+              plan_.start_torque_nm, plan_.torque_check_dt, plan_.torque_transient_s)
+    if all(v is None for v in fields):
+        return None
+    dt = plan_.torque_check_dt
+    if dt is not None and not math.isclose(dt, CHECK_DT, rel_tol=1e-9):
+        raise PlanError(f"{where}: its torques were checked on a {dt:g} s grid, not on the check grid of {CHECK_DT:g} s "
+                        "(planning.torque.CHECK_DT); re-plan with scripts/plan.py")
+    problem = _check_problem(plan_, case, model, family, state)
+    prof = _profile(problem, plan_.x)
+    edited = ": the file was edited; re-plan with scripts/plan.py"
+
+    def close(a, b) -> bool:
+        return bool(np.all(np.abs(np.asarray(a, float) - b) <= TORQUE_RTOL * np.abs(b) + TORQUE_ATOL))
+
+    if plan_.peak_torque_nm is not None and not close(plan_.peak_torque_nm, prof.peak):
+        raise PlanError(f"{where}: its recorded peak torque {plan_.peak_torque_nm:.9g} N m differs from its "
+                        f"recomputation {prof.peak:.9g} N m (check grid {CHECK_DT:g} s){edited}")
+    per = prof.peak_per_joint()
+    if plan_.peak_torque_per_joint_nm is not None and not close(plan_.peak_torque_per_joint_nm, per):
+        k = int(np.argmax(np.abs(np.asarray(plan_.peak_torque_per_joint_nm) - per)))
+        raise PlanError(f"{where}: its recorded peak torque of {case.selected_names[k]}, "
+                        f"{plan_.peak_torque_per_joint_nm[k]:.9g} N m, differs from its recomputation {per[k]:.9g} N m"
+                        f"{edited}")
+    if plan_.start_torque_nm is not None and not close(plan_.start_torque_nm, prof.start):
+        raise PlanError(f"{where}: its recorded start torque {plan_.start_torque_nm:.9g} N m differs from its "
+                        f"recomputation {prof.start:.9g} N m{edited}")
+    if plan_.peak_torque_joint is not None or plan_.peak_torque_time_s is not None:
+        names = case.selected_names
+        j = names.index(plan_.peak_torque_joint) if plan_.peak_torque_joint in names else prof.peak_index[1]
+        k = int(np.argmin(np.abs(prof.t - plan_.peak_torque_time_s))) if plan_.peak_torque_time_s is not None \
+            else prof.peak_index[0]
+        on_grid = plan_.peak_torque_time_s is None or abs(prof.t[k] - plan_.peak_torque_time_s) <= 1e-9 * max(1.0, prof.t[-1])
+        if plan_.peak_torque_joint not in (None, *names) or not on_grid or not close(abs(prof.u[k, j]), prof.peak):
+            raise PlanError(f"{where}: its recorded peak ({plan_.peak_torque_joint} at t = {plan_.peak_torque_time_s} s) "
+                            f"is not where the recomputed profile peaks ({prof.peak_joint} at t = {prof.peak_time:g} s)"
+                            f"{edited}")
+    if plan_.torque_transient_s is not None:
+        end = transient_end(prof, getattr(problem.family, "fine_window", 0.0))
+        if abs(plan_.torque_transient_s - end) > CHECK_DT * (1 + 1e-9):
+            raise PlanError(f"{where}: its recorded end of the torque transients, {plan_.torque_transient_s:g} s, "
+                            f"differs from its recomputation {end:g} s by more than one check step{edited}")
+    return prof
+
+
+def _profile(problem: PlanProblem, x: np.ndarray) -> TorqueProfile:
+    """``torque_profile`` on the check grid, remembered by its inputs (model, start state, family, joints, x)."""
+    st = problem.state
+    h = hashlib.sha256()
+    h.update(problem.model.digest().encode())
+    h.update(json.dumps(problem.family.spec(), sort_keys=True).encode())
+    h.update(np.asarray(problem.case.selected, np.int64).tobytes())
+    for f in dataclasses.fields(st):
+        v = getattr(st, f.name)
+        h.update(np.asarray(v, float).tobytes())
+    h.update(np.asarray(x, float).tobytes())
+    key = h.hexdigest()
+    if key not in _PROFILES:
+        if len(_PROFILES) >= _PROFILES_MAX:
+            _PROFILES.pop(next(iter(_PROFILES)))
+        _PROFILES[key] = torque_profile(problem, x, dt=CHECK_DT)
+    return _PROFILES[key]
+
+
+def refuse_missed(plan_: Plan, case: Case, *, where: str = "the plan") -> None:
+    """Refuse to run a plan that missed its target (``plan_file.missed_target``): it did not converge.
+
+    Raises:
+        PlanError: saying why (J at or above the case's goal, over its torque limit, beyond the range).
+    """
+    why = missed_target(plan_, case)
+    if why:
+        status = "" if plan_.status in why else f"; status {plan_.status!r}"
+        raise PlanError(
+            f"{where} did not converge ({why}{status}): a run tracks only a plan that reached its goal within its "
+            "limits (scripts/plan.py writes the others as <out>.unconverged.json); re-plan with scripts/plan.py"
+        )
 
 
 def resolve_plan(
@@ -448,15 +607,20 @@ def resolve_plan(
         (the plan, its file; None for a given ``Plan``).
 
     Raises:
-        PlanError: a case file without a plan, a missing file, no plan shipped for the case, or a plan that
-            ``load_plan`` refuses (another case, model or family; an edited cost).
+        PlanError: a case file without a plan, a missing file, no plan shipped for the case, a plan that
+            ``load_plan`` refuses (another case, model or family; an edited result), or one that did not converge
+            (``refuse_missed``: J at or above the case's goal, over its torque limit).
     """
     if isinstance(plan, Plan):
         if plan.case_digest != case.digest or plan.model_digest != model.digest():
             raise PlanError(f"plan for {plan.case!r} does not belong to case {case.name!r} on this model")
+        check_plan_case(plan, case, where=f"the plan for {plan.case!r}")
         if family is not None:
             want = PlanProblem.for_plan(model, case, plan).family if isinstance(family, str) else family
             check_family(plan, want, where=f"the plan for {plan.case!r}")
+        refuse_missed(plan, case, where=f"the plan for {plan.case!r}")
         return plan, None
     path = plan_path_for(case.name, plan, case_file)
-    return load_plan(path, case=case, model=model, family=family), path
+    p = load_plan(path, case=case, model=model, family=family)
+    refuse_missed(p, case, where=f"plan {path}")
+    return p, path

@@ -41,6 +41,8 @@ def copy_figures(summary: dict, work: Path, docs: Path) -> list[str]:
     copied = []
     for name, step, file in FIGURES:
         src = work / step / file
+        if not src.is_file() and file.startswith("plan_"):  # a plan that missed its goal: figures of its own stem
+            src = work / step / file.replace("plan_", "plan.unconverged_", 1)
         if ok(step) and src.is_file():
             atomic_write_bytes(docs / FIGURE_DIR / name, src.read_bytes())
             copied.append(name)
@@ -121,7 +123,7 @@ def reproduce(*, mode: str = "full", out: str | Path = "out/reproduce", docs: st
         echo: receives the progress lines.
 
     Returns:
-        0 if every step finished, 1 otherwise (the report is written either way).
+        0 if every step finished, 3 otherwise (the report is written either way).
 
     Raises:
         ReproduceError: an unknown mode, or jobs < 1.
@@ -154,4 +156,4 @@ def reproduce(*, mode: str = "full", out: str | Path = "out/reproduce", docs: st
             echo(f"  {r.name}: {r.status}: {r.reason}")
     echo(f"wrote {report}, {docs / f'reproduction_{mode}.json'}" + (f", {len(summary['figures'])} figures in "
                                                                        f"{docs / FIGURE_DIR}" if mode == "full" else ""))
-    return 0 if all(r.ok for r in records.values()) else 1
+    return 0 if all(r.ok for r in records.values()) else 3  # util.exits.MISSED: the report says which rows missed

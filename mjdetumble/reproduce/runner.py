@@ -28,6 +28,7 @@ from mjdetumble.reproduce.config import ReproduceError
 from mjdetumble.reproduce.steps import CALLS, Step
 from mjdetumble.util.atomic import atomic_write_json
 from mjdetumble.util.digest import relative_name
+from mjdetumble.util.journal import journal_path
 
 _SPAWN = multiprocessing.get_context("spawn")  # a fresh interpreter per step: no state shared with the runner
 
@@ -111,6 +112,7 @@ class _Runner:
         folder = self.work / step.name
         if folder.exists():
             shutil.rmtree(folder)
+        shutil.rmtree(journal_path(folder), ignore_errors=True)  # a sweep's finished trials of an interrupted step
         folder.mkdir(parents=True)
         (self.work / "cache" / f"{step.name}.json").unlink(missing_ok=True)
         log_path = self.work / "logs" / f"{step.name}.log"
@@ -130,7 +132,7 @@ class _Runner:
 
     def _finish(self, step: Step, key: str, cmd: str, rc: int | None, wall: float, log_path: Path) -> StepRecord:
         """The record of a step that ran: failed (exit code not in ok_codes, or no result file) or done (cached now)."""
-        result = self.work / step.name / step.result
+        result = step.result_file(self.work / step.name)
         if (rc is not None and rc not in step.ok_codes) or not result.is_file():
             text = log_path.read_text(errors="replace") if log_path.exists() else ""
             tail = [ln for ln in text.splitlines() if ln.strip()][-1:]
@@ -141,7 +143,7 @@ class _Runner:
         finished = datetime.datetime.now().isoformat(timespec="seconds")
         atomic_write_json(self.work / "cache" / f"{step.name}.json", {
             "key": key, "step": step.name, "command": cmd, "returncode": rc, "wall_s": wall, "finished": finished,
-            "result": step.result, "result_sha": sha(result.read_bytes()), "load_average": list(os.getloadavg()),
+            "result": result.name, "result_sha": sha(result.read_bytes()), "load_average": list(os.getloadavg()),
         })
         self.say(f"[{step.name}] done in {wall:.1f} s")
         return StepRecord(step.name, "done", cmd, wall, rc, "", finished, str(result))

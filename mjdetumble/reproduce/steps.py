@@ -55,8 +55,10 @@ class Step:
             of the dependency ``<dep>``.
         call: the name of a library call in :data:`CALLS` (instead of a job), run as ``call(folder)``.
         deps: steps whose results this one reads (they run first; their result files enter the key).
-        ok_codes: exit codes that still mean "finished" when the result file was written (plan exits 2 when
-            the planner misses its goal, crossval 1 when a bound fails).
+        ok_codes: exit codes that still mean "finished" when the result file was written (``util.exits.MISSED``, 3:
+            plan.py when the planner misses its goal, crossval when a bound fails).
+        missed_result: where the step's result is when it missed its target (plan.py writes an unconverged plan only
+            as ``<out stem>.unconverged.json``), or None.
     """
 
     name: str
@@ -67,6 +69,14 @@ class Step:
     call: str | None = None
     deps: tuple[str, ...] = ()
     ok_codes: tuple[int, ...] = (0,)
+    missed_result: str | None = None
+
+    def result_file(self, folder: Path) -> Path:
+        """The step's result in its folder: ``result``, or ``missed_result`` if only that was written."""
+        main = Path(folder) / self.result
+        if not main.is_file() and self.missed_result and (Path(folder) / self.missed_result).is_file():
+            return Path(folder) / self.missed_result
+        return main
 
     @property
     def module(self) -> str | None:
@@ -110,12 +120,12 @@ def _plan_steps(quick: bool) -> list[Step]:
     out = []
     if not quick:
         out.append(Step("plan_case2_pso", f"plan Case 2 with the paper's PSO ({PSO_CASE2_MAX_ITER} iterations at most)",
-                        "plan.json", job="plan", ok_codes=(0, 2),
+                        "plan.json", job="plan", ok_codes=(0, 3), missed_result="plan.unconverged.json",
                         options=(("case", "2"), ("method", "pso"), ("seed", SEED), ("max_iter", PSO_CASE2_MAX_ITER),
                                  ("out", "{out}/plan.json"))))
     for c in (1, 2):
         extra = (("restarts", 0),) if quick and c == 2 else ()
-        out.append(Step(f"plan_case{c}_gn", f"plan Case {c} with Gauss-Newton", "plan.json", job="plan", ok_codes=(0, 2),
+        out.append(Step(f"plan_case{c}_gn", f"plan Case {c} with Gauss-Newton", "plan.json", job="plan",
                         options=(("case", str(c)), ("method", "gn"), ("seed", SEED), *extra, ("out", "{out}/plan.json"))))
     return out
 
@@ -178,8 +188,9 @@ def steps(mode: str) -> list[Step]:
     out += _plan_steps(quick) + _study_steps(mode)
     cv = (("seconds", 5.0), ("open_loop_seconds", 0.0)) if quick else ()
     out.append(Step("crossval", "cross-validation of the analytic model against MuJoCo (Case 1)", "report.json",
-                    job="crossval", ok_codes=(0, 1), options=(*cv, ("json", "{out}/report.json"), ("out", "{out}"))))
+                    job="crossval", ok_codes=(0, 3), options=(*cv, ("json", "{out}/report.json"), ("out", "{out}"))))
     if not quick:
-        out.append(Step("plan_case1_pso", "plan Case 1 with the paper's PSO", "plan.json", job="plan", ok_codes=(0, 2),
+        out.append(Step("plan_case1_pso", "plan Case 1 with the paper's PSO", "plan.json", job="plan", ok_codes=(0, 3),
+                        missed_result="plan.unconverged.json",
                         options=(("case", "1"), ("method", "pso"), ("seed", SEED), ("out", "{out}/plan.json"))))
     return out

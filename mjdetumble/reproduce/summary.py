@@ -131,7 +131,7 @@ def _crossval_summary(doc: dict) -> dict:
 
 def _section(res: dict, step: Step, work: Path) -> None:
     """Add one finished step's numbers to the results ``res``, under its section."""
-    f = work / step.name / step.result
+    f = step.result_file(work / step.name)
     name = step.name
     if name == "initial":
         res["initial"] = load(f)

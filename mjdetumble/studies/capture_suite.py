@@ -140,8 +140,11 @@ class SuiteRun:
 
 
 def run_suite(stage: Path, *, seed: int, n: int, cases: tuple[str, ...], track: int, runner, options: CaptureOptions,
-              accept=None, echo=print) -> SuiteRun:
+              accept=None, echo=print, journal=None) -> SuiteRun:
     """Draw, plan and track the suite into the folder ``stage`` (captures/, plans/, track/<name>/).
+
+    ``journal`` (``util.journal.Journal``) keeps each planned capture (its record and plan file) as it finishes and
+    gives back those an interrupted run finished: they are not planned again (the tracking phase always runs).
 
     Raises:
         CaseError: a capture that cannot be drawn (see ``model.captures``).
@@ -153,12 +156,25 @@ def run_suite(stage: Path, *, seed: int, n: int, cases: tuple[str, ...], track: 
         write_toml(c, stage / "captures" / f"{c.name}.toml")
     specs = [(c, str(stage / "plans"), seed, dataclasses.asdict(options)) for c in captures]
     records: list[dict | None] = [None] * len(specs)
-    done = 0
-    for i, rec, exc in runner.map_unordered(plan_trial, specs):
+    kept = journal.records if journal is not None else {}
+    for i, c in enumerate(captures):
+        if c.name in kept:
+            records[i] = kept[c.name]["record"]
+            if kept[c.name]["plan_text"] is not None:
+                (stage / "plans" / records[i]["plan"]).write_text(kept[c.name]["plan_text"])
+    todo = [i for i, r in enumerate(records) if r is None]
+    if len(todo) < len(specs):
+        echo(f"resuming: {len(specs) - len(todo)} of {len(specs)} captures planned before")
+    done = len(specs) - len(todo)
+    for j, rec, exc in runner.map_unordered(plan_trial, [specs[i] for i in todo]):
+        i = todo[j]
         done += 1
         if exc is not None:
             raise CaseError(f"{captures[i].name}: the planner failed: {exc}") from exc
         records[i] = rec
+        if journal is not None:
+            text = (stage / "plans" / rec["plan"]).read_text() if rec["plan"] else None
+            journal.add(rec["name"], {"record": rec, "plan_text": text})
         echo(f"[{done}/{len(specs)}] {rec['name']}: {rec['message']} ({rec['wall_s']:.1f} s)")
     chosen = [r for r in records if r["success"]][:track]
     tspecs = [(str(stage / "captures" / f"{r['name']}.toml"), str(stage / "plans" / r["plan"]), str(stage / "track" / r["name"]))

@@ -21,7 +21,7 @@ from mjdetumble.studies.jobs.show_model import ShowModelJob
 from mjdetumble.studies.jobs.torque_study import TorqueStudyJob
 from mjdetumble.studies.jobs.track import TrackJob
 from mjdetumble.studies.jobs.train import TrainJob
-from mjdetumble.util import options
+from mjdetumble.util import exits, options
 from mjdetumble.util.atomic import atomic_write_text
 
 _HEADER = """# Input files and their schemas
@@ -89,6 +89,34 @@ work, with the reason for the bound.
 """
 
 
+_EXITS_HEADER = """## Exit codes
+
+Every script ends with one of these statuses (`mjdetumble/util/exits.py`, where this table comes from). A bad
+input is refused before any work with one line on stderr (`error: ...` or argparse's `argument --flag: ...`)
+and nothing written; `tests/test_bad_inputs.py` runs every script on a table of bad inputs and checks the
+line, the code and that nothing was written.
+"""
+
+_WRITERS = """## Output folders: one writer, resumable sweeps
+
+- **One writer per folder.** A run takes an exclusive lock on its output folder before any work and holds it
+  until its files are written (`util.outputs.FolderLock`: an advisory `flock` on a file named by the
+  folder's resolved path in `<tmp>/mjdetumble-locks-<uid>/`). A second run into that folder is refused at once
+  (exit 2, naming the holder's pid). A crash cannot leave it stuck: the kernel drops a `flock` when its holder
+  exits, however it exits; a lock file left behind is not a lock.
+- **Resumable sweeps.** `robustness.py` keeps each finished trial in `.<out>.resume/` beside the output folder
+  (`util.journal`: one JSON file per trial, written atomically, and the fingerprint of the inputs: case, plan,
+  model, options, levels, seed, code digest). After an interrupt (Ctrl-C, SIGTERM, a crash) the same command
+  with `--resume` runs only the missing trials; its records, summary and histories are identical to an
+  uninterrupted run's. A resume with other inputs is refused, naming what differs; a run without `--resume`
+  over finished trials is refused too (nothing is dropped silently). A completed sweep removes its journal.
+- **Processes.** Pool workers die with the main process (`PR_SET_PDEATHSIG` on Linux, and a thread that
+  polls the parent every 0.5 s): kill -9 of a sweep leaves no worker and no resource tracker behind. On
+  Ctrl-C or SIGTERM running trials are not awaited: the workers are terminated, and killed if still alive
+  after `runner.CANCEL_S` = 5 s.
+"""
+
+
 def render() -> str:
     """The Markdown text of docs/inputs.md."""
     parts = [_HEADER]
@@ -98,6 +126,9 @@ def render() -> str:
     parts.append(_OPTIONS_HEADER)
     for script, cls in JOB_OPTIONS:
         parts.append(f"### `{script}`\n\n`{cls.__module__}.{cls.__name__}`\n\n" + options.markdown(cls))
+    parts.append(_EXITS_HEADER)
+    parts.append(exits.markdown())
+    parts.append(_WRITERS)
     return "\n".join(parts)
 
 

@@ -52,3 +52,10 @@ def digest_files(files: list[Path], *, extra: dict | None = None) -> str:
 def code_digest(*, exclude: tuple[str, ...] = (), extra: dict | None = None) -> str:
     """``digest_files(package_files(exclude=exclude), extra=extra)``: the code a result depends on."""
     return digest_files(package_files(exclude=exclude), extra=extra)
+
+
+def json_digest(obj) -> str:
+    """sha256 (hex) of ``obj`` as canonical JSON (sorted keys, numpy values as numbers; floats exactly)."""
+    from mjdetumble.util.atomic import _default
+
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=_default, allow_nan=True).encode()).hexdigest()

@@ -94,11 +94,74 @@ def output_file(text: str) -> Path:
     return path
 
 
+VIDEO_SUFFIXES = (".mp4",)  # what the renderer writes (mediapy with H.264)
+
+
+def video_file(text: str) -> Path:
+    """An argparse type: an output file (``output_file``) named .mp4, the container the video is written in."""
+    path = output_file(text)
+    if path.suffix.lower() not in VIDEO_SUFFIXES:
+        raise argparse.ArgumentTypeError(f"{path}: a video is written as MP4: name it {path.with_suffix('.mp4').name}")
+    return path
+
+
 def input_file(text: str) -> Path:
     """An argparse type: an existing, readable file."""
     path = Path(text)
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path")
     if not path.is_file():
-        raise argparse.ArgumentTypeError(f"{path} is not a file" if path.exists() else f"{path} does not exist")
+        raise argparse.ArgumentTypeError(f"{path} does not exist" if not path.exists() else f"{path} is a folder, not a file"
+                                         if path.is_dir() else f"{path} is not a regular file (a device, pipe or socket)")
     if not os.access(path, os.R_OK):
         raise argparse.ArgumentTypeError(f"{path} is not readable")
     return path
+
+
+class UnreadableFile(ValueError):
+    """An input file that cannot be read as text: missing, a folder or device, no permission, not UTF-8, I/O error."""
+
+
+MAX_INPUT_BYTES = 64 * 1024 * 1024  # (bytes) the largest input file (a plan or a case is a few kB; a model 10 kB)
+
+
+def read_text(path, what: str = "file", *, max_bytes: int | None = MAX_INPUT_BYTES) -> str:
+    """The UTF-8 text of an input file, or one clear reason it cannot be read.
+
+    Args:
+        path: the file.
+        what: what it is for the message ("case file", "plan file", ...).
+        max_bytes: the largest file read (None: any; a study's own result files, 4 kB a trial, have no bound).
+
+    Raises:
+        UnreadableFile: naming ``what``, the path and the reason (empty path, does not exist, a folder, not a regular
+            file such as /dev/null or a pipe, not readable, larger than ``MAX_INPUT_BYTES``, not UTF-8 text, an
+            I/O error such as /proc/self/mem's).
+    """
+    text = str(path)
+    if not text.strip():
+        raise UnreadableFile(f"{what}: an empty path")
+    p = Path(text)
+    if not p.exists():
+        raise UnreadableFile(f"{what} {p} does not exist")
+    if p.is_dir():
+        raise UnreadableFile(f"{what} {p} is a folder, not a file")
+    if not p.is_file():
+        raise UnreadableFile(f"{what} {p} is not a regular file (a device, pipe or socket)")
+    try:
+        size = p.stat().st_size
+        if max_bytes is not None and size > max_bytes:
+            raise UnreadableFile(f"{what} {p} is {size / 2**20:.0f} MiB, more than a file of this kind can be "
+                                 f"({max_bytes / 2**20:.0f} MiB)")
+        data = p.read_bytes()
+    except PermissionError:
+        raise UnreadableFile(f"{what} {p} is not readable (permission denied)") from None
+    except OSError as exc:
+        raise UnreadableFile(f"{what} {p} cannot be read: {exc.strerror or exc}") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        hint = " (it looks like UTF-16: save it as UTF-8)" if data[:2] in (b"\xff\xfe", b"\xfe\xff") else ""
+        raise UnreadableFile(f"{what} {p} is not UTF-8 text{hint}: byte {exc.start} is "
+                             f"{data[exc.start:exc.start + 1]!r}") from None
+

@@ -37,7 +37,7 @@ def cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-KINDS = ("float", "int", "seed", "bool", "choice", "text", "in_file", "out_file", "out_dir")
+KINDS = ("float", "int", "seed", "bool", "choice", "text", "in_file", "out_file", "out_dir", "video_file")
 
 
 class OptionError(ValueError):
@@ -64,6 +64,7 @@ class Spec:
     exclusive: str | None = None
     parse: Callable[[str], object] | None = None
     none_ok: bool = False
+    distinct: bool = False
 
     def range_text(self) -> str:
         """The bounds as people read them: ``[0, 3600]``, ``> 0``, or ""."""
@@ -85,7 +86,7 @@ def option(default, help: str, **spec) -> dataclasses.Field:
         help: one line for ``--help`` and the docs (the default and unit are appended there).
         **spec: ``Spec``'s other attributes:
         kind: "float" (default), "int", "seed", "bool" (a switch, default False), "choice" (``choices``),
-            "text", "in_file" (an existing readable file), "out_file", "out_dir".
+            "text", "in_file" (an existing readable file), "out_file", "out_dir", "video_file" (an out_file named .mp4).
         unit: SI unit ("" if none).
         low, high, low_open, high_open: the bounds of a number (inclusive unless ``low_open`` / ``high_open``; with
             ``parse`` they are for the docs, ``parse`` enforces them).
@@ -96,6 +97,7 @@ def option(default, help: str, **spec) -> dataclasses.Field:
         exclusive: the name of a mutually exclusive group.
         parse: an argparse type of its own (e.g. "WxH"), used for the check too.
         none_ok: None is a value too (from Python), though the default is not None.
+        distinct: a list whose values must differ (a repeated one would run or draw the same thing twice).
     """
     s = Spec(help=help, **spec)
     if s.kind not in KINDS:
@@ -139,7 +141,7 @@ def argtype(spec: Spec) -> Callable[[str], object] | None:
         return _with_reason(flags.number(low=spec.low, high=spec.high, low_open=spec.low_open, high_open=spec.high_open,
                                          integer=spec.kind == "int"), spec.why)
     return {"seed": flags.seed, "in_file": flags.input_file, "out_file": flags.output_file, "out_dir": flags.output_dir,
-            "text": str}.get(spec.kind)
+            "video_file": flags.video_file, "text": str}.get(spec.kind)
 
 
 def _shown(value) -> str:
@@ -217,6 +219,11 @@ def check(name: str, spec: Spec, value, default=None):
         items = tuple(check(name, dataclasses.replace(spec, nargs=None), v) for v in value)
         if spec.nargs in ("+", "append") and not items:
             raise OptionError(f"{flag}: needs at least one value")
+        if spec.distinct:
+            seen = [v for i, v in enumerate(items) if v in items[:i]]
+            if seen:
+                raise OptionError(f"{flag}: each value at most once, got {_shown(seen[0])} twice "
+                                  f"({' '.join(_shown(v) for v in items)})")
         return items
     if spec.kind == "bool":
         if not isinstance(value, bool):
@@ -256,7 +263,7 @@ def from_kwargs(cls, kwargs: dict):
         spec = f.metadata.get("option")
         if name in kwargs:
             values[name] = kwargs[name] if spec is None else check(name, spec, kwargs[name], f.default)
-        elif spec is not None and f.default is not None and spec.kind in ("in_file", "out_file", "out_dir"):
+        elif spec is not None and f.default is not None and spec.kind in ("in_file", "out_file", "out_dir", "video_file"):
             values[name] = check(name, spec, f.default)  # a default path must be usable too (writable, ...)
     return cls(**values)
 

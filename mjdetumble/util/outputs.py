@@ -9,6 +9,15 @@ interrupted run leaves the old folder whole, or no folder at all.
 run does not write, a results file inside or outside it), then written through ``staged()``: the files
 inside go into the staged sibling, the results file outside it is written once the folder is in place.
 
+One writer per output folder: ``OutputFolder.checked`` takes an exclusive lock on the folder (``FolderLock``, an
+advisory ``flock`` on a file named by the folder's resolved path, in ``<tmp>/mjdetumble-locks-<uid>/``) and holds
+it until the run has written (``staged()`` ends) or the run's folder object is dropped. A second run into a folder
+that is being written is refused at once. A crash cannot leave the lock stuck: the kernel releases a ``flock`` when
+its holder's file is closed, which happens when the process exits however it exits (kill -9 included). A lock file
+left behind (a crash) is only a file, not a lock: the next run takes the lock on it; the pid written inside it is
+only for the message. A run that ends removes its lock file (a waiting run re-checks that the file it locked is still
+the one at the path). Runs with different temporary folders (``TMPDIR``) do not see each other's locks.
+
 ``run_main(main)`` runs a script's ``main`` and turns SIGINT / SIGTERM into a one-line message
 and the shell's exit status (130 / 143) instead of a traceback.
 """
@@ -19,6 +28,7 @@ import argparse
 import contextlib
 import dataclasses
 import fnmatch
+import hashlib
 import os
 import shutil
 import signal
@@ -27,7 +37,7 @@ import tempfile
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
-from mjdetumble.util import flags
+from mjdetumble.util import exits, flags
 from mjdetumble.util.atomic import atomic_write_json
 
 
@@ -86,6 +96,65 @@ class OutputError(ValueError):
     """An output that cannot be written, or a folder the run would have to delete files of; names the option."""
 
 
+def lock_dir() -> Path:
+    """Where the output folders' lock files live (per user: another user's files are not writable)."""
+    uid = os.getuid() if hasattr(os, "getuid") else 0
+    return Path(tempfile.gettempdir()) / f"mjdetumble-locks-{uid}"
+
+
+class FolderLock:
+    """An exclusive lock on an output folder for the life of a run (see the module docstring).
+
+    Raises:
+        OutputError: another live process holds it (the message gives its pid).
+    """
+
+    def __init__(self, folder: Path, option: str = "--out"):
+        self.file = None
+        try:
+            import fcntl
+        except ImportError:  # no flock (Windows): no lock
+            return
+        path = Path(folder).resolve()
+        self.path = lock_dir() / f"{hashlib.sha256(str(path).encode()).hexdigest()[:24]}.lock"
+        try:
+            self.path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+            while True:  # the holder unlinks the file when done: lock a file that is still the one at the path
+                f = open(self.path, "a+")
+                try:
+                    fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+                except BlockingIOError:
+                    f.seek(0)
+                    holder = f.read().split(" ", 1)[0] or "?"
+                    f.close()
+                    raise OutputError(f"{option}: {path} is being written by another run (pid {holder}); wait for it "
+                                      "to end, or choose another folder") from None
+                try:
+                    same = os.fstat(f.fileno()).st_ino == os.stat(self.path).st_ino
+                except FileNotFoundError:
+                    same = False
+                if same:
+                    break
+                f.close()
+            f.seek(0)
+            f.truncate()
+            f.write(f"{os.getpid()} {path}\n")
+            f.flush()
+        except OSError as exc:
+            raise OutputError(f"{option}: cannot lock {path} for this run: {self.path}: {exc.strerror or exc}") from None
+        self.file = f
+
+    def release(self) -> None:
+        """Let the next run take the folder (the lock file is removed, then its lock dropped)."""
+        if self.file is not None:
+            try:
+                os.unlink(self.path)
+            except OSError:
+                pass
+            self.file.close()  # closing the file releases the flock
+            self.file = None
+
+
 def _checked(option: str, path, kind) -> Path:
     try:
         return kind(str(path))
@@ -117,6 +186,7 @@ class OutputFolder:
     files: tuple[str, ...]
     option: str = "--out"
     shared: bool = False
+    lock: FolderLock | None = dataclasses.field(default=None, compare=False, repr=False)
 
     @classmethod
     def checked(cls, path, files, *, option: str = "--out", extra: tuple = (), shared: bool = False) -> OutputFolder:
@@ -147,7 +217,7 @@ class OutputFolder:
             shown = ", ".join(foreign[:3]) + (", ..." if len(foreign) > 3 else "")
             raise OutputError(f"{option}: {folder.path} holds files this run does not write ({shown}); the run replaces "
                               "the folder whole, so choose a new or empty folder")
-        return folder
+        return dataclasses.replace(folder, lock=FolderLock(folder.path, option))
 
     def foreign(self) -> list[str]:
         """The folder's entries this run does not write (a results file inside may sit in a sub-folder of its own)."""
@@ -158,7 +228,15 @@ class OutputFolder:
         """Write the run: the folder staged and renamed into place at the end, then the files outside it.
 
         An exception or an interrupt leaves the older folder whole and writes nothing outside (``staged_folder``).
+        The folder's lock is released at the end.
         """
+        try:
+            yield from self._staged()
+        finally:
+            if self.lock is not None:
+                self.lock.release()
+
+    def _staged(self) -> Iterator[Stage]:
         stage = Stage(self, None, [])
         if self.shared and self.foreign():  # others' files: replace the run's own, one by one
             self.path.mkdir(parents=True, exist_ok=True)
@@ -234,9 +312,9 @@ def run_main(main: Callable[[], int | None], *, name: str | None = None) -> int:
         return 0 if status is None else int(status)
     except KeyboardInterrupt:
         print(f"{label}: interrupted (Ctrl-C)", file=sys.stderr)
-        return 130
+        return exits.INTERRUPTED
     except Terminated:
         print(f"{label}: terminated (SIGTERM)", file=sys.stderr)
-        return 143
+        return exits.TERMINATED
     finally:
         signal.signal(signal.SIGTERM, previous)

@@ -14,6 +14,7 @@ from mjdetumble.model.cases import Case
 from mjdetumble.model.schema import SchemaError
 from mjdetumble.studies.fuel.schema import check_layer, check_merged
 from mjdetumble.studies.fuel.thrusters import G0, FuelConfigError, ThrusterPair, ThrusterSet, make_pair
+from mjdetumble.util.flags import UnreadableFile, read_text
 
 
 @dataclasses.dataclass(frozen=True)
@@ -140,9 +141,9 @@ def _layer(data, *, where: str, path: str = "") -> dict:
 
 def _read_toml(path: Path) -> dict:
     try:
-        return tomllib.loads(Path(path).read_text())
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FuelConfigError(f"cannot read thruster file {path}: {exc}") from None
+        return tomllib.loads(read_text(path, "thruster file"))
+    except UnreadableFile as exc:
+        raise FuelConfigError(str(exc)) from None
     except tomllib.TOMLDecodeError as exc:
         raise FuelConfigError(f"thruster file {path}: not valid TOML: {exc}") from None
 

@@ -30,7 +30,7 @@ class CapturesJob:
                         kind="int", low=0, low_open=True, high=N_MAX, why="a week of planning on two cores")
     out: Path | None = opt.option(None, "output folder (required; replaced whole)", kind="out_dir")
     cases: tuple = opt.option(("case1", "case2"), "packaged cases to draw from, in order", kind="choice",
-                              choices=tuple(packaged_cases()), nargs="+")
+                              choices=tuple(packaged_cases()), nargs="+", distinct=True)
 
 
 OPTIONS = CapturesJob  # the job's options, declared once (tests/test_options.py walks every job's)

@@ -110,7 +110,8 @@ def run(**options) -> int:
             unknown names are a TypeError.
 
     Returns:
-        The exit code: 0 when every bound holds, 1 when one fails, 2 for an unknown or invalid case or an option
+        The exit code: 0 when every bound holds, 3 when one fails (the report is written), 2 for an unknown or
+        invalid case or an option
         that cannot run (checked before any work, see ``check_options``; an unwritable report or figure folder).
     """
     try:
@@ -136,7 +137,7 @@ def run(**options) -> int:
     report["command"] = command(o)
     _write(report, series, json_path, folder)
     print_verdicts(report)
-    return 0 if report["all_passed"] else 1
+    return 0 if report["all_passed"] else 3  # util.exits.MISSED: written, and it says which checks failed
 
 
 def print_verdicts(report: dict) -> None:

@@ -35,15 +35,20 @@ _OWN_FILES = ("fuel.json", "fuel_table.txt", "fuel_history.npz")  # with fuel_*.
 
 
 def _cases(names: str | Sequence[str] | None) -> list[Case]:
-    """The cases named (numbers or names; 'all' = 1 and 2 first), each once, in order."""
+    """The cases named (numbers or names; 'all' = 1 and 2 first), in order.
+
+    Raises:
+        ValueError: a case named twice (``--case all --case 1``, ``--case 1 --case case1``): it would run twice.
+    """
     names = [names] if isinstance(names, str) else list(names or ["all"])
     if "all" in names:
         names = ["1", "2"] + [n for n in names if n != "all"]
     cases: list[Case] = []
     for n in names:
         c = load_case(n)
-        if c.name not in [x.name for x in cases]:
-            cases.append(c)
+        if c.name in [x.name for x in cases]:
+            raise ValueError(f"--case: {c.name} is named twice ({', '.join(repr(x) for x in names)}; 'all' is 1 and 2)")
+        cases.append(c)
     return cases
 
 
@@ -218,7 +223,7 @@ class FuelJob:
     """The options of ``scripts/fuel.py`` and ``run``."""
 
     case: tuple | None = opt.option(None, "packaged case name or number, or a case file; repeat for several; 'all' = 1 "
-                                    "and 2 (default all)", kind="text", nargs="append")
+                                    "and 2 (default all)", kind="text", nargs="append", distinct=True)
     plan: Path | None = opt.option(None, "route B's plan file (one --case only; default: the shipped plan of the case or "
                                    "its variant)", kind="in_file")
     thrusters: Path | None = opt.option(None, "thruster TOML overriding mjdetumble/model/data/thrusters.toml (same keys, "

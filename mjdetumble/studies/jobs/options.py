@@ -38,3 +38,5 @@ class RunnerFlags:
     scheduler: str | None = option(None, "run on a Dask distributed cluster, e.g. tcp://host:8786 (workers: dask worker "
                                    "ADDRESS --nthreads 1, same checkout installed)", kind="text", metavar="ADDRESS",
                                    exclusive="where")
+    resume: bool = option(False, "keep the finished trials of an interrupted run with the same options (kept in "
+                          ".<out>.resume/ beside the output folder) and run only the missing ones", kind="bool")

@@ -1,4 +1,10 @@
-"""Job of scripts/plan.py: plan one case, write the plan file and its figures (``run(**options) -> exit code``)."""
+"""Job of scripts/plan.py: plan one case, write the plan file and its figures (``run(**options) -> exit code``).
+
+A plan is written at ``--out`` only if it is a success (``plan_file.missed_target``: J below the case's goal,
+within the torque limit it was planned for and the case's range; finite, or the plan schema refuses it); any
+other plan is written only as ``<out stem>.unconverged.json`` (its figures with that stem) and the job returns
+``util.exits.MISSED``, leaving a file at ``--out`` as it was.
+"""
 
 from __future__ import annotations
 
@@ -15,9 +21,9 @@ from mjdetumble.model.params import load_model
 from mjdetumble.planning.capture import BUDGET_MAX_S, CaptureOptions, plan_capture
 from mjdetumble.planning.family import case_family, describe
 from mjdetumble.planning.hold import hold_test as run_hold_test
-from mjdetumble.planning.optimizers import METHODS, Status, method_options
+from mjdetumble.planning.optimizers import METHODS, method_options
 from mjdetumble.planning.optimizers.defaults import CLI_MAX_ITER, RestartOptions
-from mjdetumble.planning.plan_file import Plan, PlanError, save_plan
+from mjdetumble.planning.plan_file import UNCONVERGED_SUFFIX, Plan, PlanError, missed_target, save_plan, unconverged_path
 from mjdetumble.planning.plan_schema import ROLLOUT_MIN_STEPS, check_rollout_dt
 from mjdetumble.planning.problem import ROLLOUT_DT, PlannedMotion, PlanProblem, plan, planned_motion
 from mjdetumble.studies import figures as plots
@@ -25,6 +31,7 @@ from mjdetumble.studies.jobs.options import DURATION, TORQUE_MAX, CaseFlags
 from mjdetumble.studies.jobs.run_checks import InputError, check_file, parse_given, refuse_given
 from mjdetumble.util import flags
 from mjdetumble.util import options as opt
+from mjdetumble.util.exits import BAD_INPUT, DONE, FAILED, MISSED
 
 ITER_MAX = 100_000  # [choice] Gauss-Newton ends its attempts in 5-80 iterations; PSO's paper budget is 200
 RESTARTS_MAX = 1000  # [choice] a Case 2 attempt costs 1-5 s: a thousand are about an hour
@@ -78,17 +85,19 @@ class PlanJob(CaptureFlags, RestartFlags, CaseFlags):
     method: str = opt.option("gn", "gn: multi-start Gauss-Newton; pso: the paper's PSO", kind="choice",
                              choices=tuple(sorted(METHODS)))
     seed: int = opt.option(0, "random seed", kind="seed")
-    out: Path | None = opt.option(None, "plan file (default out/plans/<case>_<method>.json); figures go next to it",
-                                  kind="out_file")
+    out: Path | None = opt.option(None, "plan file (default out/plans/<case>_<method>.json); figures go next to it; a plan "
+                                  f"that misses the goal, the torque limit or the range goes only to <stem>{UNCONVERGED_SUFFIX} "
+                                  "(exit 3)", kind="out_file")
     coarse_dt: object = opt.option("auto", "gn: rollout step of the coarse stage; 'auto' (4 or 2 times --dt, whichever "
                                    "agrees with the fine rollout at the start) or 0 (none: every rollout at --dt)",
                                    kind="text", unit="s", parse=_coarse_dt)
     dt: float = opt.option(ROLLOUT_DT, "rollout RK4 step, at most the duration / 30", unit="s", low=0, low_open=True,
                            high=DURATION.high / ROLLOUT_MIN_STEPS, why="30 steps of the longest maneuver")
     duration: float | None = opt.option(None, "variant: another maneuver duration (new case name and digest)", unit="s",
-                                        low=0, low_open=True, high=DURATION.high, why="the case schema's: " + DURATION.doc)
+                                        low=DURATION.low, low_open=DURATION.low_open, high=DURATION.high,
+                                        why="the case schema's: " + DURATION.doc)
     range_deg: float | None = opt.option(None, "variant: another joint half-range (new case name and digest)", unit="deg",
-                                         low=0, low_open=True, high=_RANGE.high, high_open=True,
+                                         low=_RANGE.low, low_open=_RANGE.low_open, high=_RANGE.high, high_open=True,
                                          why="the case schema's: " + _RANGE.doc)
     start: str | None = opt.option(None, "trajectory start instead of the case's [trajectory] one: natural (zero torque at "
                                    "capture), rest (the paper's theta_ddot(0) = 0), brake (the capture rates braked within "
@@ -122,7 +131,14 @@ def main(argv: list[str] | None = None, *, description: str | None = None) -> in
     refuse_given(ap, given, ("start_term",), allowed=args.start not in ("rest", "auto"),
                  why="the start term belongs to the natural and brake starts")
     refuse_given(ap, given, ("figures",), allowed=not args.no_figures, why="given with --no-figures")
+    refuse_given(ap, given, _PLANNING, allowed=not args.hold_test,
+                 why="options of planning, given with --hold-test (it only runs the hold test and writes nothing)")
     return run(**vars(args))
+
+
+# what --hold-test ignores (the case, its variants and the torque limit are what it tests)
+_PLANNING = ("method", "seed", "out", "coarse_dt", "dt", "start", "start_term", "figures", "no_figures", "budget", "max_iter",
+             "restarts", "wide_restarts", "global_restarts")
 
 
 def run(**options) -> int:
@@ -139,27 +155,29 @@ def run(**options) -> int:
     ladder); a capture it cannot plan gets one line ``no plan: <category>: ...`` and nothing is written.
 
     Returns:
-        0 if the plan reaches the case's goal within the torque limit, 3 if it reaches the goal but
-        needs more torque than the limit, else 2; also 2 (with ``error: ...`` on stderr, nothing
-        written) for options that cannot run, and for a plan the plan schema refuses (a non-finite
-        cost or state: not written). With an ``auto`` start: 0 planned, 3 no plan (nothing written).
-        With ``hold_test``: 0 holdable, 3 not.
+        ``util.exits``: DONE (0) if the plan reaches the case's goal within the torque limit and the range: written
+        at ``out``. MISSED (3) if it does not (``plan_file.missed_target``): written only as
+        ``<out stem>.unconverged.json`` (``plan_file.unconverged_path``; its figures with that stem), one line on
+        stderr saying why and where, nothing at ``out``. BAD_INPUT (2, ``error: ...`` on stderr, nothing written) for
+        options that cannot run. FAILED (1, nothing written) for a plan the plan schema refuses (a non-finite state).
+        With an ``auto`` start: DONE planned, MISSED no plan (nothing written). With ``hold_test``: DONE holdable,
+        MISSED not.
     """
     try:
         o = opt.from_kwargs(PlanJob, options)
         c, problem, out, opts = _prepare(o)
     except (CaseError, PlanError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return BAD_INPUT
     method, seed, figures, no_figures, start = o.method, o.seed, o.figures, o.no_figures, o.start
     if o.hold_test:
         h = run_hold_test(problem.model, c, problem.state, torque_limit=problem.torque_limit)
         print(f"{c.name}: {h.message}")
-        return 0 if h.holdable else 3
+        return DONE if h.holdable else MISSED
     if (start or c.trajectory.get("start")) == AUTO:
         if method != "gn":
             print("error: --method: the auto start plans with gn only", file=sys.stderr)
-            return 2
+            return BAD_INPUT
         return _run_auto(c, problem, out, opts, seed=seed, budget=o.budget, figures=figures, no_figures=no_figures)
     t0 = time.perf_counter()
 
@@ -172,19 +190,32 @@ def run(**options) -> int:
         flush=True,
     )
     p = plan(problem, method=method, seed=seed, progress=progress, **opts)
+    return _write(p, c, problem, out, figures=figures, no_figures=no_figures)
+
+
+def _write(p: Plan, c, problem: PlanProblem, out: Path, *, figures, no_figures) -> int:
+    """Write a plan where its outcome says (``out``, or ``unconverged_path(out)`` if it missed), its figures; the exit code.
+
+    ``problem``: the problem the plan was made in (its family draws the figures).
+    """
+    why = missed_target(p, c)
+    dest = out if why is None else unconverged_path(out)
     try:
-        save_plan(p, out)
+        save_plan(p, dest)
     except PlanError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
-    _print_plan(p, out)
+        return FAILED
+    _print_plan(p, dest)
     if not no_figures:
-        stem = (Path(figures) / f"plan_{c.name}") if figures else out.with_suffix("")
+        stem = (Path(figures) / f"plan_{c.name}") if figures else dest.with_suffix("")
+        if figures and why is not None:
+            stem = stem.with_name(stem.name + UNCONVERGED_SUFFIX.removesuffix(".json"))
         plan_figures(p, planned_motion(problem, p.x), c.selected, stem)
         print(f"figures: {stem}_joints.png, {stem}_omega_s.png, {stem}_history.png")
-    if p.cost >= float(c.pso["goal"]):
-        return 2
-    return 0 if p.status != Status.INFEASIBLE.value else 3
+    if why is not None:
+        print(f"missed: {why}: the plan is written only as {dest}, not at {out}", file=sys.stderr)
+        return MISSED
+    return DONE
 
 
 def _run_auto(c, problem, out: Path, opts: dict, *, seed, budget, figures, no_figures) -> int:
@@ -196,21 +227,10 @@ def _run_auto(c, problem, out: Path, opts: dict, *, seed, budget, figures, no_fi
                        progress=lambda line: print(line, flush=True))
     if not res.success:
         print(f"no plan: {res.message} ({res.wall_s:.1f} s)", file=sys.stderr)
-        return 3
-    p = res.plan
-    try:
-        save_plan(p, out)
-    except PlanError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return MISSED
     print(res.message)
-    _print_plan(p, out)
-    if not no_figures:
-        stem = (Path(figures) / f"plan_{c.name}") if figures else out.with_suffix("")
-        fam = PlanProblem.for_plan(problem.model, c, p, state=problem.state)
-        plan_figures(p, planned_motion(fam, p.x), c.selected, stem)
-        print(f"figures: {stem}_joints.png, {stem}_omega_s.png, {stem}_history.png")
-    return 0
+    fam = PlanProblem.for_plan(problem.model, c, res.plan, state=problem.state)  # the family the search chose
+    return _write(res.plan, c, fam, out, figures=figures, no_figures=no_figures)
 
 
 def _prepare(o: PlanJob):
@@ -230,6 +250,13 @@ def _prepare(o: PlanJob):
     why = check_rollout_dt(o.dt, c.duration)
     if why:
         raise InputError(f"--dt: {why}")
+    if isinstance(o.coarse_dt, float) and o.coarse_dt > 0:
+        why = check_rollout_dt(o.coarse_dt, c.duration)
+        if why:
+            raise InputError(f"--coarse-dt: {why}")
+    if o.method == "gn" and o.restarts == o.wide_restarts == o.global_restarts == 0:
+        raise InputError("--restarts, --wide-restarts, --global-restarts: all 0 leaves Gauss-Newton no start; give at "
+                         "least one")
     model = load_model()
     lim = o.torque_limit
     problem = PlanProblem(model, c, dt=o.dt, torque_limit="case" if lim is None else (lim if lim > 0 else None))
@@ -238,6 +265,10 @@ def _prepare(o: PlanJob):
     elif start is not None or start_term is not None:
         problem.family = case_family(model, c, problem.state, start=start, start_term=start_term)
     plan_path = o.out or check_file("--out", Path("out/plans") / f"{c.name}_{method}.json")
+    if str(plan_path).endswith(UNCONVERGED_SUFFIX):
+        raise InputError(f"--out: {plan_path}: names ending {UNCONVERGED_SUFFIX} are where plans that miss their target "
+                         "go (plan.py writes them itself)")
+    check_file("--out", unconverged_path(plan_path))  # where a plan that misses its target would go
     coarse = None if o.coarse_dt == 0 else o.coarse_dt  # 0: no coarse stage
     opts = method_options(method, max_iter=o.max_iter or CLI_MAX_ITER[method], restarts=o.restarts,
                           wide_restarts=o.wide_restarts, global_restarts=o.global_restarts, coarse_dt=coarse)

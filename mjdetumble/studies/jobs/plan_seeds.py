@@ -21,8 +21,9 @@ from mjdetumble.util import options as opt
 class PlanSeedsJob(CaseFlags):
     """The options of ``scripts/plan_seeds.py`` and ``run``."""
 
-    seeds: tuple = opt.option((0, 1, 2, 3), "seeds", kind="seed", nargs="+")
-    methods: tuple = opt.option(("gn", "pso"), "planners", kind="choice", choices=tuple(sorted(METHODS)), nargs="+")
+    seeds: tuple = opt.option((0, 1, 2, 3), "seeds", kind="seed", nargs="+", distinct=True)
+    methods: tuple = opt.option(("gn", "pso"), "planners", kind="choice", choices=tuple(sorted(METHODS)), nargs="+",
+                                distinct=True)
     pso_max_iter: int = opt.option(CLI_MAX_ITER["pso"], "PSO iteration budget per seed", kind="int", low=0, low_open=True,
                                    high=ITER_MAX, why="[choice] the paper's budget is 200")
     json: Path | None = opt.option(None, "study file (default out/seeds_<case>.json)", kind="out_file")

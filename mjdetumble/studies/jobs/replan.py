@@ -27,6 +27,7 @@ from mjdetumble.studies.replan.options import ReplanOptions
 from mjdetumble.studies.replan.trial import plan_family, run_trial
 from mjdetumble.util import options as opt
 from mjdetumble.util.atomic import atomic_savez
+from mjdetumble.util.flags import read_text
 from mjdetumble.util.outputs import OutputFolder
 
 
@@ -110,8 +111,10 @@ def track(*, case, case_file, plan, out, json, coast, coast_dt, inertia_error: f
 class ReplanFigureJob:
     """The options of ``scripts/replan.py`` and ``run``."""
 
-    closed: tuple = opt.option(None, "closed-loop results (one panel per case; required)", kind="in_file", nargs="+")
-    open: tuple | None = opt.option(None, "open-loop results of the same cases and seed", kind="in_file", nargs="+")
+    closed: tuple = opt.option(None, "closed-loop results (one panel per case; required)", kind="in_file", nargs="+",
+                               distinct=True)
+    open: tuple | None = opt.option(None, "open-loop results of the same cases and seed", kind="in_file", nargs="+",
+                                     distinct=True)
     out: Path = opt.option(Path("open_vs_closed.png"), "the PNG", kind="out_file")
 
 
@@ -125,6 +128,27 @@ def main(argv: list[str] | None = None, *, description: str | None = None) -> in
     if not args.closed:
         ap.error("the following arguments are required: --closed")
     return run(**vars(args))
+
+
+def _result(path, option: str, *, closed: bool) -> dict:
+    """A robustness result read for the figure: a sweep's file (checked), closed loop (``closed``) or open loop.
+
+    Raises:
+        ValueError: not a robustness result, or one of the other loop (the message names the option and file).
+    """
+    from mjdetumble.studies.robustness import FORMAT
+    from mjdetumble.studies.robustness.report import check_result
+
+    text = read_text(path, f"{option} file", max_bytes=None)
+    try:
+        res = check_result(jsonlib.loads(text), f"{option} {path}", fmt=FORMAT)
+    except jsonlib.JSONDecodeError as exc:
+        raise ValueError(f"{option} {path}: not a JSON result file ({exc})") from None
+    if ("replan" in res) != closed:
+        kind = "an open-loop" if closed else "a closed-loop"
+        raise ValueError(f"{option} {path}: {kind} result (robustness.py{'' if closed else ' --replan'} writes those); "
+                         f"{option} takes {'closed' if closed else 'open'}-loop results")
+    return res
 
 
 def run(**options) -> int:
@@ -142,9 +166,19 @@ def run(**options) -> int:
         o = opt.from_kwargs(ReplanFigureJob, options)
         if not o.closed:
             raise ValueError("--closed: give at least one closed-loop result")
-        cl = [jsonlib.loads(Path(p).read_text()) for p in o.closed]
-        ol = [jsonlib.loads(Path(p).read_text()) for p in (o.open or [])]
-    except (OSError, ValueError) as exc:
+        cl = [_result(p, "--closed", closed=True) for p in o.closed]
+        ol = [_result(p, "--open", closed=False) for p in (o.open or [])]
+        cases = [r["case"] for r in ol]
+        twice = sorted({c for c in cases if cases.count(c) > 1})
+        if twice:
+            raise ValueError(f"--open: one open-loop result per case, got {cases.count(twice[0])} of {twice[0]} (one would be "
+                             "dropped)")
+        stray = sorted(set(cases) - {r["case"] for r in cl})
+        if stray:
+            raise ValueError(f"--open: a result of {stray[0]}, a case no --closed result has (it would not be drawn)")
+        if Path(o.out).suffix.lower() != ".png":
+            raise ValueError(f"--out: the figure is written as PNG: name it {Path(o.out).with_suffix('.png').name}")
+    except (OSError, UnicodeError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     merged: dict[str, dict] = {}  # results of one case (other levels, the same seed) become one panel

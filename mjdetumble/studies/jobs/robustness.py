@@ -30,9 +30,12 @@ from mjdetumble.studies.jobs.run_checks import (
 from mjdetumble.studies.jobs.track import CoastFlags
 from mjdetumble.studies.replan.flags import ClosedLoopFlags
 from mjdetumble.studies.robustness.report import check_result
+from mjdetumble.util import exits
 from mjdetumble.util import options as opt
 from mjdetumble.util.atomic import atomic_savez
-from mjdetumble.util.outputs import OutputFolder
+from mjdetumble.util.flags import read_text
+from mjdetumble.util.journal import journal_path
+from mjdetumble.util.outputs import OutputFolder, Terminated
 
 TRIALS_MAX = 10_000  # [choice] two levels of 10,000 trials at about 15 s each: two days on two cores
 _HISTORIES = "histories.npz"
@@ -53,7 +56,7 @@ class _Files:
     plan: Path | None = opt.option(None, "plan file (default: the plan shipped for the case; needed with --case-file)",
                                    kind="in_file")
     error: tuple = opt.option((0.01, 0.03), "relative inertia error levels, each in [0, 1) (the paper's 1% and 3%)",
-                              low=0, high=1, high_open=True, why="a relative error", nargs="+", metavar="E")
+                              low=0, high=1, high_open=True, why="a relative error", nargs="+", metavar="E", distinct=True)
     trials: int = opt.option(20, "trials per level", kind="int", low=0, low_open=True, high=TRIALS_MAX,
                              why="two levels of 10,000 trials take about two days on two cores")
     seed: int = opt.option(0, "sweep seed", kind="seed")
@@ -76,7 +79,7 @@ OPTIONS = RobustnessJob  # the job's options, declared once (tests/test_options.
 
 # what --replot ignores (it only redraws an existing result): refused with it
 _RUN_ONLY = ("plan", "error", "trials", "seed", "workers", "scheduler", "coast", "coast_dt", "until", "no_bound", "replan",
-             "replan_at", "id_window", "sensor_noise")
+             "replan_at", "id_window", "sensor_noise", "resume")
 _REPLAN_ONLY = ("replan_at", "id_window", "sensor_noise")  # options of the closed loop: refused without --replan
 
 
@@ -103,7 +106,9 @@ def run(**options) -> int:
 
     Returns:
         The exit code: 0 done, 2 bad input or a runner that cannot start (nothing written; the inputs and the
-        outputs are checked before any work), 130 interrupted (nothing written: the folder is staged whole).
+        outputs are checked before any work; a journal of other inputs, or of finished trials without ``resume``),
+        130 / 143 interrupted by Ctrl-C / SIGTERM (running trials cancelled within ``runner.CANCEL_S``; nothing
+        written: the folder is staged whole; the finished trials are kept for ``resume``).
     """
     try:
         o = opt.from_kwargs(RobustnessJob, options)
@@ -116,6 +121,9 @@ def run(**options) -> int:
     try:
         job = _prepare(o)
         out_dir, json_path = _outputs(job.case, o.out, o.json, closed=job.replan is not None)
+        journal = R.sweep_journal(journal_path(out_dir.path), job.case, job.plan, model=job.model, errors=job.errors,
+                                  trials=trials, seed=seed, options=job.options, closed_loop=_closed_loop(job),
+                                  resume=o.resume)
     except (CaseError, PlanError, tracking.TrackingError, R.RobustnessError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -125,6 +133,11 @@ def run(**options) -> int:
     print(f"robustness of {job.case.name} ({job.plan_path}): {trials} trials at inertia error "
           f"{', '.join(f'{100 * e:g}%' for e in job.errors)}, seed {seed}; {loop}{job.case.duration:g} s maneuver + "
           f"{coast:g} s coast" + (f", stopped at {until:g} s" if until else ""), flush=True)
+    if job.runner.note:
+        print(f"  {job.runner.note}", flush=True)
+    if journal.records:
+        print(f"  resuming: {len(journal.records)} of {len(job.errors) * trials} trials finished before "
+              f"({journal.path})", flush=True)
     t0 = time.perf_counter()
     bars = _ProgressBars(o.quiet)
     try:
@@ -132,16 +145,19 @@ def run(**options) -> int:
             print(f"  running on {job.runner.description}", flush=True)
             sw = R.sweep(job.case, job.plan, model=job.model, errors=job.errors, trials=trials, seed=seed,
                          options=job.options, runner=job.runner, bound=not o.no_bound, progress=bars,
-                         closed_loop=_closed_loop(job))
+                         closed_loop=_closed_loop(job), journal=journal)
     except R.RobustnessError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("interrupted: nothing written", file=sys.stderr)
-        return 130
+    except (KeyboardInterrupt, Terminated) as exc:
+        bars.close()
+        kept = f"; {len(journal.records)} finished trials kept for --resume in {journal.path}" if journal.records else ""
+        what = "interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) else "terminated (SIGTERM)"
+        print(f"{what}: nothing written{kept}", file=sys.stderr)
+        return exits.INTERRUPTED if isinstance(exc, KeyboardInterrupt) else exits.TERMINATED
     finally:
         bars.close()
-    _write(job, sw, out_dir, json_path, t_end=t_end, t0=t0)
+    _write(job, sw, out_dir, json_path, t_end=t_end, t0=t0, journal=journal)
     return 0
 
 
@@ -242,7 +258,8 @@ class _ProgressBars:
             b.close()
 
 
-def _write(job: _Job, sw: R.Sweep, folder: OutputFolder, json_path: Path, *, t_end: float, t0: float) -> None:
+def _write(job: _Job, sw: R.Sweep, folder: OutputFolder, json_path: Path, *, t_end: float, t0: float,
+           journal=None) -> None:
     """Write the result, the histories and the figures (the folder staged whole); print the table and what was written.
 
     A closed-loop sweep writes the result and ``open_vs_closed.png`` (its trials keep no histories).
@@ -263,6 +280,8 @@ def _write(job: _Job, sw: R.Sweep, folder: OutputFolder, json_path: Path, *, t_e
 
             figs = [stage.final(open_vs_closed([(res, None)], stage.path / "open_vs_closed.png"))]
         stage.write_json(json_path, res)
+        if journal is not None:  # once the files are in place, before the folder's lock is released
+            stage.deferred.append(journal.remove)
     (R.print_summary if job.replan is None else _print_closed_summary)(res)
     print(f"wall {res['wall_total_s']:.1f} s on {sw.meta['runner']} (trials {sw.meta['wall_trials_s']:.1f} s); "
           f"load average {', '.join(f'{x:.2f}' for x in res['load_average'])}")
@@ -287,7 +306,7 @@ def _replot(case, case_file, out, json) -> int:
     try:
         out_dir = Path(out) if out else default_out(Path(case_file).stem if case_file else load_case(case).name)
         json_path = Path(json) if json else out_dir / _RESULT
-        res = check_result(jsonlib.loads(json_path.read_text()), str(json_path), fmt=R.FORMAT)
+        res = check_result(jsonlib.loads(read_text(json_path, "result file", max_bytes=None)), str(json_path), fmt=R.FORMAT)
         with np.load(out_dir / _HISTORIES) as h:
             arrays = dict(h)
     except (OSError, ValueError, KeyError, CaseError) as exc:

@@ -117,7 +117,7 @@ class RenderFlags:
     """The time-lapse video."""
 
     render: bool = opt.option(False, "also render a captioned time-lapse MP4 and a still (MUJOCO_GL=egl)", kind="bool")
-    video: Path | None = opt.option(None, "MP4 path (default <out>/track.mp4; implies --render)", kind="out_file")
+    video: Path | None = opt.option(None, "MP4 path (default <out>/track.mp4; implies --render)", kind="video_file")
     camera: str = opt.option(CAMERAS[0], "camera for --render", kind="choice", choices=CAMERAS)
     shadows: bool = opt.option(False, "render shadows (about 3x slower per frame on CPU)", kind="bool")
     size: str = opt.option("640x480", "video frame size WxH, pixels, at most 1280x720", kind="text", parse=size_flag)

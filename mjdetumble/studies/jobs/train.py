@@ -11,6 +11,8 @@ import sys
 from pathlib import Path
 
 from envs.task import TUMBLE_NOISE_MAX
+from mjdetumble.model.cases import load_case
+from mjdetumble.studies.jobs.run_checks import parse_given, refuse_given
 from mjdetumble.util import options as opt
 
 STEPS_MAX = 10**9  # [choice] at 20,000 env steps/s a billion steps is 14 hours
@@ -42,7 +44,7 @@ class TrainJob:
                                       low_open=True, high=1000, why="[choice] an episode takes about 2 s")
     eval: Path | None = opt.option(None, "re-evaluate a saved policy (its policy.json or policy.zip)", kind="in_file",
                                    metavar="POLICY")
-    video: Path | None = opt.option(None, "also render one MuJoCo episode of the policy into this MP4", kind="out_file")
+    video: Path | None = opt.option(None, "also render one MuJoCo episode of the policy into this MP4", kind="video_file")
     reward_scale: float = opt.option(10.0, "factor on the rewards the learner sees", low=0, low_open=True, high=1e3,
                                      why="[choice]")
     net: tuple = opt.option((64, 64), "hidden layer sizes", kind="int", low=0, low_open=True, high=4096, why="[choice]",
@@ -65,10 +67,33 @@ OPTIONS = TrainJob  # the job's options, declared once (tests/test_options.py wa
 def main(argv: list[str] | None = None, *, description: str | None = None) -> int:
     """``scripts/train.py``: parse, refuse flags that cannot apply together, check the learning stack, run."""
     ap = opt.parser(TrainJob, description)
-    args = ap.parse_args(argv)
-    if args.eval is not None and args.quick:
-        ap.error("--quick is an option of a training run, not of --eval")
+    args, given = parse_given(ap, argv)
+    refuse_given(ap, given, _TRAINING_ONLY, allowed=args.eval is None,
+                 why="options of a training run, given with --eval (it re-evaluates a saved policy with its own)")
+    refuse_given(ap, given, ("gae_lambda",), allowed=args.algo == "ppo", why="PPO's, given with --algo sac")
     return run(**vars(args))
+
+
+# what --eval ignores: the policy file holds the algorithm, env options and network it was trained with
+_TRAINING_ONLY = ("algo", "mode", "steps", "num_envs", "seed", "case", "tumble_noise", "out", "quick", "reward_scale",
+                  "net", "log_std", "raw_obs", "termination_penalty", "gamma", "gae_lambda", "eval_every")
+
+
+def _check_policy_path(path: Path) -> None:
+    """``--eval``'s path: a saved policy's folder, or its policy.json / policy.zip (OSError-free check before work).
+
+    Raises:
+        ValueError: naming ``--eval`` and what is missing.
+    """
+    from mjdetumble.studies.learning.policy import META_FILE, MODEL_FILE
+
+    folder = path if path.is_dir() else path.parent
+    if not path.is_dir() and path.name not in (META_FILE, MODEL_FILE):
+        raise ValueError(f"--eval: {path} is not a saved policy (give the folder train.py wrote, or its {META_FILE} or "
+                         f"{MODEL_FILE})")
+    missing = [n for n in (META_FILE, MODEL_FILE) if not (folder / n).is_file()]
+    if missing:
+        raise ValueError(f"--eval: {folder} holds no saved policy ({', '.join(missing)} missing)")
 
 
 def run(**options) -> int:
@@ -79,6 +104,15 @@ def run(**options) -> int:
     """
     try:
         o = opt.from_kwargs(TrainJob, options)
+        if o.eval is not None:
+            _check_policy_path(Path(o.eval))
+        else:
+            from mjdetumble.studies.learning.job import QUICK, STEPS
+
+            load_case(o.case)  # an unknown or invalid case is bad input, found before the learning stack loads
+            steps = o.steps or (QUICK["steps"] if o.quick else STEPS)
+            if o.eval_every is not None and o.eval_every > steps:
+                raise ValueError(f"--eval-every: at most the training steps ({steps}), got {o.eval_every}")
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

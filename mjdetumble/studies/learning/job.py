@@ -26,6 +26,7 @@ from mjdetumble.util.atomic import atomic_write_json
 from mjdetumble.util.outputs import OutputFolder
 
 QUICK = {"steps": 300_000, "episodes": 3, "eval_every": 75_000}
+STEPS = 1_000_000  # env steps of a training run by default
 _FILES = ("policy.zip", "policy.json", "train.json", "learning_curve.png")  # what a training run writes into its folder
 HELD_OUT_SEED = 0  # the held-out plants: scripts/robustness.py --seed 0, trials 0..K-1
 
@@ -137,7 +138,7 @@ def _reevaluate(policy_path: Path, *, episodes: int, inertia_error: float | None
 def _config(o: dict) -> TrainConfig:
     quick = o["quick"]
     return TrainConfig(
-        algo=o["algo"], mode=o["mode"], steps=o["steps"] or (QUICK["steps"] if quick else 1_000_000),
+        algo=o["algo"], mode=o["mode"], steps=o["steps"] or (QUICK["steps"] if quick else STEPS),
         num_envs=o["num_envs"] or (256 if o["algo"] == "ppo" else 32), seed=o["seed"], case=load_case(o["case"]).name,
         tumble_noise=o["tumble_noise"], inertia_error=o["inertia_error"], reward_scale=o["reward_scale"], net=tuple(o["net"]),
         log_std_init=o["log_std"], scale_obs=not o["raw_obs"], train_penalty=o["termination_penalty"],
@@ -185,4 +186,4 @@ def run(o: dict) -> int:
     return 0
 
 
-__all__ = ["QUICK", "HELD_OUT_SEED", "run", "evaluation", "batched_return", "machine"]
+__all__ = ["QUICK", "STEPS", "HELD_OUT_SEED", "run", "evaluation", "batched_return", "machine"]

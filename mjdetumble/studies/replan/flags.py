@@ -26,7 +26,7 @@ class ClosedLoopFlags:
                           kind="bool", group=_LOOP)
     replan_at: tuple = opt.option(REPLAN_AT, "re-plan times", unit="s", low=0, low_open=True,
                                   high=_DURATION_MAX,
-                              why="inside the maneuver", nargs="+", metavar="T", group=_LOOP)
+                              why="inside the maneuver", nargs="+", metavar="T", group=_LOOP, distinct=True)
     id_window: float | None = opt.option(None, "seconds of samples each identification fits (default: all since capture)",
                                      unit="s", low=0, low_open=True, high=_DURATION_MAX, why="inside the maneuver",
                                      metavar="S", group=_LOOP)

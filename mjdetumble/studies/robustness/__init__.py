@@ -35,12 +35,12 @@ from mjdetumble.studies.robustness.draws import RobustnessError, check_levels, d
 from mjdetumble.studies.robustness.report import print_summary, result_figures
 from mjdetumble.studies.robustness.runner import BACKENDS, Runner, environment
 from mjdetumble.studies.robustness.summary import comparable, summarize
-from mjdetumble.studies.robustness.sweep import FORMAT, Sweep, benchmark, history_key, sweep
+from mjdetumble.studies.robustness.sweep import FORMAT, Sweep, benchmark, history_key, sweep, sweep_journal
 from mjdetumble.studies.robustness.trial import TrialSpec, empty_record, run_spec, run_trial
 
 __all__ = [
     "FORMAT", "N_PARAMS", "PARAM_NAMES", "BACKENDS", "RobustnessError", "trial_seed", "drawn_errors", "check_levels",
     "coast_envelope", "predicted_residual", "perturb_parameter", "linear_worst_case", "Sensitivity", "inertia_sensitivity",
     "run_trial", "TrialSpec", "run_spec", "environment", "Runner", "summarize", "Sweep", "history_key",
-    "sweep", "comparable", "benchmark", "level_id", "empty_record", "result_figures", "print_summary",
+    "sweep", "sweep_journal", "comparable", "benchmark", "level_id", "empty_record", "result_figures", "print_summary",
 ]

@@ -1,4 +1,11 @@
-"""Where tasks run: this process, a local process pool or a Dask distributed cluster (the ``cluster`` extra)."""
+"""Where tasks run: this process, a local process pool or a Dask distributed cluster (the ``cluster`` extra).
+
+Pool workers never outlive the main process: each watches its parent (on Linux the kernel sends it SIGKILL when the
+parent dies, ``PR_SET_PDEATHSIG``; elsewhere, and as a fallback, a thread polls the parent every
+``PARENT_POLL_S``) and ignores SIGINT (Ctrl-C reaches the whole process group: the main process decides). On an
+exception in the main process (Ctrl-C, SIGTERM, an error) the running tasks are not awaited: queued ones are
+cancelled and the workers terminated, then killed if still alive after ``CANCEL_S``.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +13,9 @@ import concurrent.futures as cf
 import multiprocessing
 import os
 import platform
+import signal
+import sys
+import threading
 import time
 from typing import Callable, Iterator
 
@@ -17,6 +27,41 @@ from mjdetumble.util.digest import code_digest
 from mjdetumble.util.options import cores
 
 BACKENDS = ("serial", "processes", "dask")
+CANCEL_S = 5.0  # (Seconds) after SIGTERM to the pool's workers, those still alive are killed (SIGKILL)
+PARENT_POLL_S = 0.5  # (Seconds) how often a pool worker checks that its parent is alive (fallback to PDEATHSIG)
+_PR_SET_PDEATHSIG = 1  # prctl option (linux/prctl.h)
+
+
+def _die_with_parent(parent: int) -> None:
+    """A pool worker's initializer: exit when ``parent`` dies; leave Ctrl-C to the parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):  # no prctl: the thread below still ends the worker
+            pass
+    if os.getppid() != parent:  # the parent died before the signal was armed
+        os._exit(1)
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="watch-parent", daemon=True).start()
+
+
+def capped_workers(workers: int) -> tuple[int, str | None]:
+    """``workers`` capped at the cores this process may use, and the note saying so (None if not capped).
+
+    The trials are CPU-bound: processes beyond the cores only take turns on them (and cost memory each).
+    """
+    n = cores()
+    if workers <= n:
+        return workers, None
+    return n, f"--workers {workers}: capped at {n}, the cores this process may use (more processes only share them)"
 
 
 def environment() -> dict:
@@ -45,11 +90,27 @@ def _warm(seconds: float) -> int:
     return os.getpid()
 
 
+def _terminate(pool: cf.ProcessPoolExecutor) -> None:
+    """Cancel the queued tasks and end the running ones now: SIGTERM to every worker, SIGKILL after ``CANCEL_S``."""
+    procs = list((pool._processes or {}).values())  # the executor has no public way to stop running tasks
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    deadline = time.monotonic() + CANCEL_S
+    for p in procs:
+        p.join(max(0.0, deadline - time.monotonic()))
+        if p.is_alive():
+            p.kill()
+            p.join(1.0)
+
+
 class Runner:
     """Where tasks run (a context manager): this process, a local process pool or a Dask distributed cluster.
 
     Args:
-        workers: processes of the local pool (default: the cores available). 1 runs in this process.
+        workers: processes of the local pool (default: the cores available; capped at them, with ``note`` saying
+            so). 1 runs in this process.
         scheduler: address of a Dask scheduler (``tcp://host:8786``); overrides ``workers``.
         backend: force ``"serial"``, ``"processes"`` or ``"dask"`` (default: chosen from the above).
         check: with Dask, refuse workers whose ``environment()`` differs from this process's.
@@ -62,9 +123,9 @@ class Runner:
 
     def __init__(self, *, workers: int | None = None, scheduler: str | None = None, backend: str | None = None,
                  check: bool = True, connect_timeout: float = 30.0):
-        if workers is not None and (not isinstance(workers, int) or workers < 1):
+        if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
             raise RobustnessError(f"workers must be a positive integer, got {workers!r}")
-        self.workers = workers or cores()
+        self.workers, self.note = capped_workers(workers) if workers else (cores(), None)
         self.scheduler = scheduler
         self.backend = backend or ("dask" if scheduler else "processes" if self.workers > 1 else "serial")
         if self.backend not in BACKENDS:
@@ -75,7 +136,14 @@ class Runner:
         self._pool = self._client = None
         self._depth = 0
         if self.backend == "dask":
-            _require_distributed()
+            distributed = _require_distributed()
+            try:  # a malformed address is bad input, found before any connection attempt
+                protocol, loc = distributed.comm.parse_address(scheduler)
+                if protocol in ("tcp", "tls"):
+                    distributed.comm.parse_host_port(loc)
+            except (ValueError, TypeError) as exc:
+                raise RobustnessError(f"--scheduler {scheduler!r}: not a scheduler address like tcp://host:8786 "
+                                      f"({exc})") from None
 
     @property
     def description(self) -> str:
@@ -90,13 +158,14 @@ class Runner:
         if self._depth > 1:
             return self
         if self.backend == "processes":
-            self._pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"))
+            self._pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                                initializer=_die_with_parent, initargs=(os.getpid(),))
         elif self.backend == "dask":
             distributed = _require_distributed()
             try:
                 self._client = distributed.Client(self.scheduler, timeout=f"{self.connect_timeout}s")
                 self._client.wait_for_workers(1, timeout=self.connect_timeout)
-            except (OSError, TimeoutError) as exc:
+            except (OSError, TimeoutError, ValueError) as exc:
                 self._close()
                 raise RobustnessError(f"cannot use the Dask scheduler at {self.scheduler}: {exc}") from None
             if self.check:
@@ -119,7 +188,10 @@ class Runner:
 
     def _close(self, cancel: bool = False) -> None:
         if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=cancel)
+            if cancel:
+                _terminate(self._pool)
+            else:
+                self._pool.shutdown(wait=True)
             self._pool = None
         if self._client is not None:
             self._client.close()

@@ -19,6 +19,8 @@ from mjdetumble.studies.robustness.draws import RobustnessError, check_levels, t
 from mjdetumble.studies.robustness.runner import Runner, environment
 from mjdetumble.studies.robustness.summary import comparable, replan_summary, summarize
 from mjdetumble.studies.robustness.trial import TrialSpec, empty_record, run_spec
+from mjdetumble.util.digest import json_digest
+from mjdetumble.util.journal import Journal
 
 FORMAT = "mjdetumble-robustness/1"
 
@@ -55,6 +57,7 @@ def sweep(
     case: Case, plan: Plan, *, model: Model, errors: Iterable[float], trials: int, seed: int,
     options: tracking.TrackOptions | None = None, runner: Runner | None = None, bound: bool = True,
     history: bool = True, progress: Callable[[dict], None] | None = None, closed_loop=None,
+    journal: Journal | None = None,
 ) -> Sweep:
     """Run ``trials`` trials at every error level (and, with ``bound``, the first-order worst-case bound).
 
@@ -76,6 +79,8 @@ def sweep(
         progress: called with {"start": "bound" or "trials", "total": n} before each phase, {"sensitivity": i}
             after each bound rollout, and each finished trial record (any order).
         closed_loop: the closed loop's trials (their specs, trial function and result keys), or None (open loop).
+        journal: keep each finished trial there and take those it already holds (``sweep_journal``: an interrupted
+            sweep resumes); None keeps nothing.
 
     Returns:
         Sweep (records sorted by level, then trial; failed trials included with their message).
@@ -95,6 +100,7 @@ def sweep(
     else:
         specs = [TrialSpec(case, plan, model, options, e, k, seed, history) for e in errors for k in range(trials)]
     env = environment()  # before anything runs: the code the trials import
+    resumed = len(journal.records) if journal is not None else 0
     t0 = time.perf_counter()
     sens = None
     with runner or Runner(backend="serial", workers=1) as r:
@@ -102,7 +108,7 @@ def sweep(
         if bound:
             sens = _bound_on(r, case, plan, model, options.reference_dt, progress)
         t_trials = time.perf_counter()
-        records = run_trials(r, specs, progress, run=run, empty=empty)
+        records = run_trials(r, specs, progress, run=run, empty=empty, journal=journal)
         t_end = time.perf_counter()
     wall = t_end - t0
     histories = _pop_histories(records)
@@ -114,10 +120,30 @@ def sweep(
         "wall_s": wall, "wall_trials_s": t_end - t_trials,
         "environment": env, "started": time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(time.time() - wall)),
         "seeding": "plant_seed = SeedSequence(seed, spawn_key=(round(error * 1e6), trial)).generate_state(1, uint64)[0]",
+        "resumed_trials": resumed,
         **extra,
     }
     summary = replan_summary(records, errors) if closed_loop is not None else summarize(records, errors, bounds)
     return Sweep(meta=meta, records=records, summary=summary, sensitivity=sens, histories=histories)
+
+
+def sweep_journal(path, case: Case, plan: Plan, *, model: Model, errors: Iterable[float], trials: int, seed: int,
+                  options: tracking.TrackOptions | None = None, history: bool = True, closed_loop=None,
+                  resume: bool = False) -> Journal:
+    """The journal of a sweep with these inputs at ``path`` (``util.journal``): what its records depend on.
+
+    Raises:
+        JournalError: a resume of a sweep with other inputs, or a run without ``resume`` over finished trials.
+    """
+    options = options or tracking.TrackOptions()
+    fingerprint = {
+        "format": FORMAT, "environment": environment(), "case_digest": case.digest, "model_digest": model.digest(),
+        "plan": json_digest(plan.to_json()),  # every field: the start phase follows torque_transient_s, ...
+        "errors": [float(e) for e in check_levels(errors)], "trials": trials, "seed": seed,
+        "options": dataclasses.asdict(options), "history": bool(history) and closed_loop is None,
+        "closed_loop": closed_loop.options.to_json() if closed_loop is not None else None,
+    }
+    return Journal(path, fingerprint, resume=resume)
 
 
 def _check_counts(trials: int, seed: int) -> None:
@@ -141,7 +167,7 @@ def _bound_on(
 
 def run_trials(
     runner: Runner, specs: list, progress: Callable[[dict], None] | None, *, run: Callable = run_spec,
-    empty: Callable = empty_record,
+    empty: Callable = empty_record, journal: Journal | None = None,
 ) -> list[dict]:
     """A sweep's trial phase: every spec on the runner, records in spec order (a lost worker still gives one).
 
@@ -151,15 +177,23 @@ def run_trials(
         progress: called with {"start": "trials", "total": n}, then each finished record.
         run: the trial function (module level, so a worker can unpickle it): the open-loop one by default.
         empty: ``empty(error, trial, seed, plant_seed)``, the record of a trial whose worker failed.
+        journal: where finished records are kept as they come (a lost worker's is not: a resume reruns it); the
+            records it already holds are taken, not rerun.
     """
-    records: list[dict | None] = [None] * len(specs)
+    keys = [history_key(s.error, s.trial) for s in specs]
+    kept = journal.records if journal is not None else {}
+    records: list[dict | None] = [kept.get(k) for k in keys]
+    todo = [i for i, r in enumerate(records) if r is None]
     if progress:
-        progress({"start": "trials", "total": len(specs)})
-    for i, rec, exc in runner.map_unordered(run, specs):
+        progress({"start": "trials", "total": len(todo)})
+    for j, rec, exc in runner.map_unordered(run, [specs[i] for i in todo]):
+        i = todo[j]
         if exc is not None:  # the worker itself failed (crash, lost worker): still a record
             s = specs[i]
             rec = empty(s.error, s.trial, s.seed, trial_seed(s.seed, s.error, s.trial))
             rec["message"] = f"worker failed: {type(exc).__name__}: {exc}"
+        elif journal is not None:
+            journal.add(keys[i], rec)
         records[i] = rec
         if progress:
             progress(rec)
@@ -209,6 +243,9 @@ def benchmark(
     out, rates, ref = {}, {}, None
     for w in workers:
         with Runner(workers=w, backend="processes") as r:
+            if r.workers != w:  # capped at the cores: that pool size cannot run here
+                out[f"{w}_workers"] = {"skipped": r.note}
+                continue
             r.warm_up()
             t0 = time.perf_counter()
             recs, cpu = [None] * trials, 0.0

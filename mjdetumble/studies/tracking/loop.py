@@ -25,6 +25,7 @@ from mjdetumble.studies.tracking.options import (
     coast_steps,
     end_steps,
     maneuver_control_steps,
+    phases_run,
     start_steps,
 )
 from mjdetumble.studies.tracking.reference import Reference
@@ -282,9 +283,11 @@ def simulate(
         plant.set_timestep(sched.timestep)
     wall = time.perf_counter() - report.wall0
     hold = options.hold if options.mode == "computed_torque" else "servo"
+    ran = phases_run(options, timestep=sched.timestep, n_maneuver=sched.n_maneuver, n_end=sched.n_end)
     out = rec.result(
-        plant, tf=reference.tf, mode=options.mode, hold=hold, control_dt=options.control_dt, frames=frames, wall_s=wall
+        plant, tf=reference.tf, mode=options.mode, hold=hold, control_dt=ran["control_dt_s"], frames=frames, wall_s=wall
     )
+    out.phases = ran
     out.torque_limit = drive.limit.copy()
     out.coast_steps = sched.k_coast
     if options.mode == "computed_torque":

@@ -42,7 +42,9 @@ def metrics(result: TrackResult, reference: Reference) -> dict:
     max_joint_torque_nm (maneuver), max_hold_torque_nm (coast), weld_residual_m / _rad (max over
     the run), momentum_drift (max relative change of angular and linear momentum over the run;
     both also separately), max_joint_rate_locked_rad_s (all 14 joints over the second half of the
-    coast), sim_time_s, wall_s; torque_limit_nm (the plant's, controlled joints; None: unlimited),
+    coast), sim_time_s, wall_s, control_dt_s (the maneuver's control period after the start phase, as
+    run: None if the run ended before it; the start phase, the lock and the coast as run are added by
+    ``runner.run`` from ``TrackResult.phases``); torque_limit_nm (the plant's, controlled joints; None: unlimited),
     saturation_fraction (share of the maneuver's control periods in which some controlled joint's
     commanded torque exceeded the limit) and saturation_fraction_per_joint (the same per joint;
     both None in the PD mode).

@@ -147,9 +147,36 @@ def start_steps(options: TrackOptions, *, timestep: float) -> tuple[int, int]:
 
 
 def start_phase(options: TrackOptions, *, timestep: float) -> dict:
-    """The start phase as run (``start_steps``), for result files: start_control_dt_s and start_control_s."""
+    """The start phase as scheduled (``start_steps``): start_control_dt_s and start_control_s.
+
+    What a run announces; its metrics record ``phases_run``: what ran, cut at tf and at the run's end.
+    """
     n_start, k_start = start_steps(options, timestep=timestep)
     return {"start_control_dt_s": k_start * timestep, "start_control_s": n_start * timestep}
+
+
+def phases_run(options: TrackOptions, *, timestep: float, n_maneuver: int, n_end: int) -> dict:
+    """The control phases a run of ``n_maneuver`` maneuver steps ending at plant step ``n_end`` ran, for its metrics.
+
+    Keys (s; None where that phase did not run): ``start_control_dt_s`` and ``start_control_s`` (the fast start
+    phase's period and the window it covered, [0, start_control_s]: rounded up to whole periods, at most
+    ``control_dt``'s period, cut at tf and at the run's end), ``control_dt_s`` (the maneuver's period after it),
+    ``lock_control_dt_s`` (the lock's, after tf) and ``coast_s`` (the time simulated after tf: 0 if none).
+    These are the periods of the schedule (``maneuver_control_steps``), not the options as given.
+    """
+    ts = timestep
+    k_ctrl = whole_steps(options.control_dt, ts, "control period", error=TrackingError)
+    k_lock = whole_steps(options.lock_control_dt, ts, "lock control period", error=TrackingError)
+    n_start, k_start = start_steps(options, timestep=ts)
+    n_man = min(n_maneuver, n_end)
+    n_start = min(n_start, n_man)
+    return {
+        "start_control_dt_s": k_start * ts if n_start > 0 else None,
+        "start_control_s": n_start * ts,
+        "control_dt_s": k_ctrl * ts if n_man > n_start else None,
+        "lock_control_dt_s": k_lock * ts if n_end > n_maneuver else None,
+        "coast_s": max(0, n_end - n_maneuver) * ts,
+    }
 
 
 def maneuver_control_steps(options: TrackOptions, *, timestep: float, n_maneuver: int) -> np.ndarray:

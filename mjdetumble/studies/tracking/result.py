@@ -38,7 +38,10 @@ class TrackResult:
         end_base_x: (3,) the base's x axis at the end, inertial (fixes the spin axes' signs).
         tf_inertia, tf_omega_world, tf_base_x: the same at tf (None if the run stopped earlier).
         tf_theta: (14,) joint angles at tf, rad.  tf_base_R: (3, 3) base rotation at tf (None if it stopped earlier).
-        mode, hold, control_dt: the options used.
+        mode, hold: the options used.  control_dt: the maneuver's control period after the start phase, as run, s
+            (None if the run ended before it).
+        phases: every control phase as run (``options.phases_run``: the start phase's period and window, the
+            maneuver's and the lock's periods, the coast's length; None where a phase did not run).
         frames: number of frames handed to ``on_frame``.
         wall_s: wall time of the loop, s.
         torque_limit: (8,) the plant's torque limits of the controlled joints, N m (inf: unlimited).
@@ -71,7 +74,7 @@ class TrackResult:
     tf_base_x: np.ndarray | None
     mode: str
     hold: str
-    control_dt: float
+    control_dt: float | None
     frames: int
     wall_s: float
     torque_limit: np.ndarray | None = None
@@ -81,6 +84,7 @@ class TrackResult:
     saturated_any: int = 0
     tf_theta: np.ndarray | None = None
     tf_base_R: np.ndarray | None = None
+    phases: dict | None = None
 
 
 class Recorder:
@@ -137,7 +141,8 @@ class Recorder:
         self.i = i + 1
         return theta
 
-    def result(self, plant, *, tf: float, mode: str, hold: str, control_dt: float, frames: int, wall_s: float) -> TrackResult:
+    def result(self, plant, *, tf: float, mode: str, hold: str, control_dt: float | None, frames: int,
+               wall_s: float) -> TrackResult:
         """The finished run, with the plant's state at the end (its derived quantities current).
 
         Args:
@@ -145,7 +150,7 @@ class Recorder:
             tf: end of the maneuver, s.
             mode: the tracking mode.
             hold: the hold used (``"servo"`` for pd).
-            control_dt: control period of the maneuver, s.
+            control_dt: control period of the maneuver after its start phase, as run, s (None: it did not run).
             frames: frames handed to ``on_frame``.
             wall_s: wall time of the loop, s.
         """

@@ -16,7 +16,7 @@ from mjdetumble.planning.problem import PlanProblem
 from mjdetumble.planning.torque import torque_profile
 from mjdetumble.studies.tracking.loop import simulate
 from mjdetumble.studies.tracking.measures import metrics
-from mjdetumble.studies.tracking.options import DEFAULT_OPTIONS, START_MARGIN_S, TrackOptions, start_phase
+from mjdetumble.studies.tracking.options import DEFAULT_OPTIONS, START_MARGIN_S, TrackOptions
 from mjdetumble.studies.tracking.reference import Reference
 from mjdetumble.studies.tracking.result import TrackResult
 
@@ -163,7 +163,11 @@ def run(
         progress: see ``simulate``.
 
     Returns:
-        CaseRun (its metrics also name the case, the models' digests, the perturbation and the gains).
+        CaseRun (its metrics also name the case, the models' digests, the perturbation and the gains). The
+        periods, windows and steps in the metrics are those that ran (``options.phases_run``: the start phase
+        as lengthened for the plan and cut at the run's end, None for a phase that did not run), not the options
+        as given; ``inertia_error`` is the level asked for, ``plant_inertia_error_max`` the largest relative
+        deviation of the plant's masses and principal moments that was drawn.
     """
     s = setup
     result = simulate(
@@ -173,13 +177,20 @@ def run(
     met = metrics(result, s.reference)
     met.update(
         case=s.case.name, case_digest=s.case.digest, model_digest=s.model.digest(), plant_model_digest=s.plant_model.digest(),
-        inertia_error=s.inertia_error, seed=s.seed, planned_cost=s.plan.cost, kp=s.case.tracker["kp"], kd=s.case.tracker["kd"],
-        lock_control_dt_s=s.options.lock_control_dt, coast_s=s.options.coast,
+        inertia_error=s.inertia_error, plant_inertia_error_max=_drawn_error(s.model, s.plant_model), seed=s.seed,
+        planned_cost=s.plan.cost, kp=s.case.tracker["kp"], kd=s.case.tracker["kd"],
         plant_timestep_s=s.plant.timestep,
         coast_timestep_s=s.plant.timestep * result.coast_steps if result.t[-1] > s.case.duration + 1e-9 else None,
-        **start_phase(s.options, timestep=s.plant.timestep),
+        **result.phases,
     )
     return CaseRun(case=s.case, plan=s.plan, reference=s.reference, result=result, metrics=met, plant_model=s.plant_model)
+
+
+def _drawn_error(model: Model, plant_model: Model) -> float:
+    """The largest relative deviation of the plant's masses and principal moments from the nominal model's."""
+    dm = np.abs(np.asarray(plant_model.mass, float) / np.asarray(model.mass, float) - 1.0)
+    dj = np.abs(np.asarray(plant_model.inertia, float) / np.asarray(model.inertia, float) - 1.0)
+    return float(max(dm.max(), dj.max()))
 
 
 def run_case(case: Case, plan: Plan, *, model: Model, options: TrackOptions = DEFAULT_OPTIONS, **kwargs) -> CaseRun:
