@@ -41,7 +41,7 @@ def test_plan_for_another_case_or_model_is_refused(problem, tmp_path, model, cas
 def test_malformed_plan_files_are_refused(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
-    with pytest.raises(PlanError, match="cannot read"):
+    with pytest.raises(PlanError, match="not valid JSON"):
         load_plan(bad)
     bad.write_text(json.dumps({"format": "something-else"}))
     with pytest.raises(PlanError, match="not a"):

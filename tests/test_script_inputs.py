@@ -82,4 +82,4 @@ def test_valid_flags_keep_their_values(scripts):
     """The flag types convert as before (valid input unchanged): inputs_doc --check on the current page passes."""
     assert scripts["inputs_doc"].main(["--check"]) == 0
     reproduce = scripts["reproduce"]
-    assert reproduce.main(["--list", "--quick", "--jobs", "1"]) == 0
+    assert reproduce.main(["--list", "--quick"]) == 0  # (--jobs with --list is refused: it would be unused)

@@ -94,7 +94,7 @@ def test_a_plan_of_another_family_is_refused(model, case1, tmp_path):
     assert load_plan(path, case=case1, model=model, family=rest.family).family_digest == family_digest(rest.family.spec())
     legacy = tmp_path / "legacy.json"
     d = __import__("json").loads(path.read_text())
-    del d["family"], d["family_digest"]
+    del d["family"], d["family_digest"], d["checksum"]  # a file from before families (and checksums) were recorded
     legacy.write_text(__import__("json").dumps(d))
     with pytest.raises(PlanError, match="records no trajectory family"):
         load_plan(legacy, case=case1, model=model)

@@ -404,8 +404,8 @@ def load_plan(
         check_recorded_cost(p, case=case, model=model, family=fam, state=state, where=f"plan {path}")
         if p.checksum is None:  # a checksum that matches covers them (plan_file.content_checksum)
             check_recorded_torques(p, case=case, model=model, family=fam, state=state, where=f"plan {path}")
-    if p.checksum_ok is False:  # after the checks that name a field: an edit they did not catch
-        raise PlanError(edited_message(f"plan file {path}"))
+        if p.checksum_ok is False:  # after the checks that name a field: an edit they did not catch
+            raise PlanError(edited_message(f"plan file {path}"))
     return p
 
 

@@ -15,6 +15,7 @@ import importlib.util
 import inspect
 import json
 import platform
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -57,10 +58,16 @@ def _module_file(name: str) -> Path | None:
     return None
 
 
+_PARSE = threading.Lock()  # CPython 3.11's ast.parse is not thread-safe: the runner keys steps from threads
+# ("SystemError: AST constructor recursion depth mismatch", seen in CI when two steps were keyed at once)
+
+
 def _imports(file: Path) -> set[str]:
     """Dotted ``mjdetumble`` modules a file imports anywhere (also inside functions)."""
     out = set()
-    for node in ast.walk(ast.parse(file.read_text(), filename=str(file))):
+    with _PARSE:
+        tree = ast.parse(file.read_text(), filename=str(file))
+    for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             out.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
