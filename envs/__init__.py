@@ -18,12 +18,16 @@ from __future__ import annotations
 import gymnasium
 
 ENV_ID = "DualArmDetumble-v0"
+ENV_ID_V1 = "DualArmDetumble-v1"
+# v1 (issue 28): the same classes with the calibrated reward (orders of magnitude of uniaxiality, 1 at success), the
+# velocity action mode (zero action brakes) and a control cost that is a share of that return (docs/env.md, "v1")
+V1_DEFAULTS = {"reward": "log", "action_mode": "velocity", "ctrl_cost_weight": 0.1}  # envs.task.CTRL_BUDGET_V1
 
-if ENV_ID not in gymnasium.registry:
-    # no max_episode_steps: the env truncates itself after (T + coast) / control_dt steps (its docstring)
-    gymnasium.register(
-        id=ENV_ID, entry_point="envs.detumble:DualArmDetumbleEnv", vector_entry_point="envs.vector:DualArmDetumbleVectorEnv"
-    )
+for _id, _kwargs in ((ENV_ID, {}), (ENV_ID_V1, V1_DEFAULTS)):
+    if _id not in gymnasium.registry:
+        # no max_episode_steps: the env truncates itself after (T + coast) / control_dt steps (its docstring)
+        gymnasium.register(id=_id, entry_point="envs.detumble:DualArmDetumbleEnv",
+                           vector_entry_point="envs.vector:DualArmDetumbleVectorEnv", kwargs=dict(_kwargs))
 
 _LAZY = {
     "DualArmDetumbleEnv": "envs.detumble",
@@ -43,4 +47,5 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'envs' has no attribute {name!r}")
 
 
-__all__ = ["ENV_ID", "DualArmDetumbleEnv", "DualArmDetumbleVectorEnv", "ReferencePolicy", "PlanTracker", "steps_per_second"]
+__all__ = ["ENV_ID", "ENV_ID_V1", "V1_DEFAULTS", "DualArmDetumbleEnv", "DualArmDetumbleVectorEnv", "ReferencePolicy",
+           "PlanTracker", "steps_per_second"]

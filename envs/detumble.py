@@ -20,14 +20,21 @@ from envs.task import (
     OBSERVATION_LAYOUT,
     RANGE_MARGIN,
     RATE_LIMIT,
+    RATE_SCALE,
+    RATE_TIME_CONSTANT,
     REMAINING_RANGE,
     TERMINATION_PENALTY,
     TORQUE_LIMIT,
     WELD_POS_LIMIT,
     WELD_ROT_LIMIT,
     Task,
+    capture_start,
+    check_capture_seed,
     check_options,
+    check_scenario,
     env_plan,
+    reset_capture_index,
+    velocity_torque,
 )
 from mjdetumble.analytic import batched
 from mjdetumble.analytic import kinematics as K
@@ -98,6 +105,13 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
     | --- | --- |
     | ``"torque"`` (default) | c_i = torque_limit_i * a_i |
     | ``"residual"`` | c_i = u_CT,i + torque_limit_i * a_i, u_CT the paper's computed-torque tracker of the plan |
+    | ``"velocity"`` (v1) | c = B22^-1 (theta_ddot - h2), theta_ddot_i = (rate_scale a_i - theta_dot_i) / rate_time_constant |
+
+    In the velocity mode the action is a joint-rate setpoint (``rate_scale`` rad/s at abs(a) = 1) that the env
+    realizes through the mixed dynamics on the nominal analytic model at the measured state, once per control
+    period (``envs.task.velocity_torque``: the computed-torque law with K_P = 0 and K_D = 1 / rate_time_constant),
+    in every preset and in the batched env alike: zero action brakes the selected joints (time constant
+    ``rate_time_constant``) and then holds them at rest relative to the base.
 
     The joint applies tau_i = clip(c_i, -L_i, L_i), L_i the case's joint-torque limit (the case file's
     ``[limits]``, ``Case.joint_torque_limit``: 250 N m on the packaged cases), in every preset (the
@@ -161,7 +175,18 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
     ``momentum_angle`` (rad), ``time`` (s), ``torque`` ((8,) N m applied, after the clip), ``saturated``
     ((8,) bool, the command exceeded the case's limit L), ``weld_pos`` (m) and
     ``weld_rot`` (rad, the largest weld residuals) and ``termination_reason`` ("" while running);
-    the ``info`` of ``reset`` has the diagnostic keys (``time`` to ``weld_rot``). On the last step of an
+    the ``info`` of ``reset`` has the diagnostic keys (``time`` to ``weld_rot``).
+
+    With ``reward="log"`` (v1) the progress term measures orders of magnitude of uniaxiality, with g =
+    ``SUCCESS_THRESHOLD`` = 1e-4 and f0 the episode's first f:
+
+        reward_progress = [log10 max(f(s), g) - log10 max(f(s'), g)] / log10(max(f0, 10 g) / g)
+        reward_ctrl     = -ctrl_cost_weight * mean_i (tau_i / L_i)^2 / n_steps      (L the case's joint limit)
+
+    so an episode's progress sums to 1 at success, about 0.5 at f_end = 1e-2 and 0.12 for the brake (zero action in
+    the velocity mode, Case 1), and ``ctrl_cost_weight`` (v1: 0.1, ``task.CTRL_BUDGET_V1``) is what an episode at
+    the joints' physical limits throughout would lose: less than the termination penalty, so ending early never
+    pays. On the last step of an
     episode (terminated or truncated) ``info["is_success"]`` is True when the episode was not terminated
     and its final f is below ``envs.task.SUCCESS_THRESHOLD`` = 1e-4 (the planner's goal J < 1e-8).
 
@@ -177,7 +202,11 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
 
     then the remaining joint rates and the target's twist are recomputed through velocity closure
     (``kinematics.closure_nullspace``), so the welds start satisfied; angles, base attitude and base CM
-    velocity are unchanged. ``reset`` rebuilds the whole MuJoCo state: episodes do not depend on
+    velocity are unchanged. With ``scenario="captures"`` the start is instead a random capture of the case's
+    family (``envs.task.capture_start``: the capture suite's distribution, ``mjdetumble.model.captures``), capture
+    k of ``capture_seed`` with k drawn from ``np_random`` (or given: ``reset(options={"capture_index": k})``, the
+    held-out starts with ``capture_seed=HELD_OUT_CAPTURE_SEED``); some captures cannot be held at all (docs/planning.md).
+    ``reset`` rebuilds the whole MuJoCo state: episodes do not depend on
     earlier ones. Case 1's start has f = 0.984 and a momentum angle of 0.259 rad.
 
     ## Episode End
@@ -235,7 +264,13 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
     | width | 480 | frame width, pixels, in [1, 1280] (the scene's offscreen buffer; checked at construction) |
     | height | 480 | frame height, pixels, in [1, 720] |
     | camera_name | "overview" | scene camera: ``"overview"``, ``"side"`` or ``"top"`` |
+    | reward | "telescoping" | ``"telescoping"`` (v0's f(s) - f(s')) or ``"log"`` (v1: orders of magnitude, see Rewards) |
+    | scenario | "case" | ``"case"``: the case's start; ``"captures"``: a random capture of the case's family per reset (below) |
+    | capture_seed | 0 | captures: the starts' capture seed (0: training; ``task.HELD_OUT_CAPTURE_SEED``: held out) |
+    | rate_scale | 0.25 | velocity mode: rad/s of the rate setpoint at abs(a) = 1 (``task.RATE_SCALE``) |
+    | rate_time_constant | 0.5 | velocity mode: s, time constant of the rate loop; zero action brakes with it |
 
+    ``scenario="captures"`` needs a packaged case and takes no plan, no residual mode and no ``tumble_noise``.
     A given ``plan`` of another case, model or trajectory family is refused in every action mode (the torque mode
     does not track it, but a wrong plan is a mistake: ``envs.task.env_plan``, the batched env's rule too).
     ``render_mode="human"`` with neither DISPLAY nor WAYLAND_DISPLAY set is a ``ValueError`` at construction
@@ -278,6 +313,10 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
       complex, str or object dtype is refused (a bool array used to pass as 0/1), ``render_mode="human"``
       without a display is a ``ValueError`` (it aborted the interpreter at ``reset``), a ``case``, ``plan``,
       mode or choice of another type is refused with its keyword.
+    * v1 (issue 28, ``gymnasium.make("DualArmDetumble-v1")``): the same class with ``reward="log"``,
+      ``action_mode="velocity"`` and ``ctrl_cost_weight=0.1`` (``envs.V1_DEFAULTS``); v0's defaults and numbers are
+      unchanged. New keywords, also under v0: ``reward``, ``scenario`` (``"captures"``), ``capture_seed``,
+      ``rate_scale``, ``rate_time_constant``, and the reset option ``capture_index``.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
@@ -305,16 +344,25 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
         width: int = 480,
         height: int = 480,
         camera_name: str = "overview",
+        reward: str = "telescoping",
+        scenario: str = "case",
+        capture_seed: int = 0,
+        rate_scale: float = RATE_SCALE,
+        rate_time_constant: float = RATE_TIME_CONSTANT,
     ):
         options = dict(torque_limit=torque_limit, control_dt=control_dt, coast=coast, tumble_noise=tumble_noise,
                        ctrl_cost_weight=ctrl_cost_weight, termination_penalty=termination_penalty, range_margin=range_margin,
                        remaining_range=remaining_range, rate_limit=rate_limit, weld_pos_limit=weld_pos_limit,
-                       weld_rot_limit=weld_rot_limit)
+                       weld_rot_limit=weld_rot_limit, reward=reward, rate_scale=rate_scale,
+                       rate_time_constant=rate_time_constant)
         utils.EzPickle.__init__(self, case=case, plan=plan, action_mode=action_mode, integrator=integrator, hold=hold,
-                                render_mode=render_mode, width=width, height=height, camera_name=camera_name, **options)
+                                render_mode=render_mode, width=width, height=height, camera_name=camera_name,
+                                scenario=scenario, capture_seed=capture_seed, **options)
         self.case: Case = check_options(case=case, plan=plan, action_mode=action_mode, integrator=integrator,
                                         integrators=INTEGRATORS, hold=hold, render_mode=render_mode,
                                         render_modes=type(self).metadata["render_modes"])
+        check_scenario(scenario, self.case, action_mode=action_mode, plan=plan, tumble_noise=tumble_noise)
+        self.scenario, self.capture_seed = scenario, check_capture_seed(capture_seed)
         self.analytic_model = load_model()
         self.state0: InitialState = initial_state(self.analytic_model, self.case)
         self.task = Task.build(self.case, self.state0, **options)
@@ -336,12 +384,14 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
         self._ended = False  # the episode terminated or was truncated: step needs a reset first
         self._f_prev = 0.0
         self._analytic: tuple[batched.BatchState, K.Frames | None] | None = None
+        self._capture_index: int | None = None
 
     def _set_task_attributes(self, options: dict) -> None:
         """The options as attributes (floats, torque_limit as (8,)), and the episode length."""
         t = self.task
         for name in options:
-            setattr(self, name, float(options[name]) if name != "torque_limit" else t.torque_limit)
+            setattr(self, name, t.torque_limit if name == "torque_limit" else t.reward if name == "reward"
+                    else float(options[name]))
         self.control_dt = t.control_dt
         self._n_steps = t.n_steps
         self.episode_time = t.episode_time
@@ -350,6 +400,10 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
         """The plan (needed by the residual mode and the reference policy only) and the residual tracker."""
         # the rule of both envs (envs.task.env_plan): a given plan is checked in every action mode
         self.plan: Plan | None
+        if self.scenario == "captures":  # every start is new: no plan fits it
+            self.plan, self._plan_error = None, "scenario='captures': each start is a new capture, with no plan"
+            self._tracker = None
+            return
         self.plan, self._plan_error = env_plan(self.case, self.analytic_model, plan, self.action_mode)
         residual = self.action_mode == "residual"
         self._tracker = PlanTracker(self.case, self.analytic_model, self.plan, hold=hold) if residual else None
@@ -385,22 +439,27 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
         """Start an episode at the case's (optionally perturbed) initial state; see the class docstring.
 
         Args:
-            seed: seeds the environment's generator (used by ``tumble_noise`` only).
-            options: not used; must be empty or None.
+            seed: seeds the environment's generator (``tumble_noise``, and the captures scenario's draw).
+            options: None, or ``{"capture_index": k}`` in the captures scenario: capture k of ``capture_seed``
+                instead of a random one (the held-out evaluation starts: ``capture_seed=HELD_OUT_CAPTURE_SEED``,
+                k = 0, 1, ...).
 
         Returns:
             (observation (33,), info dict).
 
         Raises:
-            ValueError: non-empty ``options``.
+            ValueError: another option, or ``capture_index`` outside the captures scenario.
         """
-        if options:
-            raise ValueError(f"{ENV_ID} takes no reset options, got {sorted(options)}")
+        self._capture_index = reset_capture_index(options, self.scenario)
         return super().reset(seed=seed)
 
     def reset_model(self) -> np.ndarray:
         """Set the initial state (MujocoEnv hook, after ``mj_resetData``) and return the first observation."""
-        st = perturbed_start(self.analytic_model, self.state0, self.case.selected, self.tumble_noise, self.np_random)
+        if self.scenario == "captures":
+            st = capture_start(self.analytic_model, self.case, self.capture_seed, self.np_random, self._capture_index)
+        else:
+            st = perturbed_start(self.analytic_model, self.state0, self.case.selected, self.tumble_noise, self.np_random)
+        self.start = st
         self.plant.set_state(st)
         if self.integrator == ANALYTIC:
             self._analytic = (batched.BatchState(st.base_pos[None].copy(), st.base_quat[None].copy(), st.theta[None].copy(),
@@ -410,7 +469,7 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
         if self._tracker is not None:
             self._tracker.reset()
         d = self._diagnostics()
-        self._f_prev = d["transverse_fraction"]
+        self._f_prev = self._f0 = d["transverse_fraction"]
         self._reset_info = d
         return self._observation(d)
 
@@ -434,7 +493,11 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
         if self._ended:
             raise ResetNeeded(f"{ENV_ID}: the episode ended (terminated or truncated); call reset() before step()")
         a = self.task.check_action(action, shape=(self.case.selected.size,), names=self.selected_names)
-        command = self.torque_limit * a
+        if self.action_mode == "velocity":
+            command = velocity_torque(self.analytic_model, self._sel, self.plant.joint_angles(), self.plant.nu(), a,
+                                      rate_scale=self.task.rate_scale, rate_time_constant=self.task.rate_time_constant)
+        else:
+            command = self.torque_limit * a
         if self._tracker is not None:
             t = self._step_count * self.control_dt
             command = command + self._tracker.torque(self.plant.joint_angles(), self.plant.nu(), t, self.control_dt)
@@ -451,7 +514,7 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
             d = self._diagnostics()
             reason = "non_finite_torque"
         physical = not reason.startswith(("non_finite", "mujoco_warning"))
-        progress = (self._f_prev - d["transverse_fraction"]) if physical else 0.0
+        progress = float(self.task.progress(self._f_prev, d["transverse_fraction"], self._f0)) if physical else 0.0
         self._f_prev = d["transverse_fraction"]
         ctrl = float(self.task.ctrl_reward(tau_sel))
         terminated = bool(reason)

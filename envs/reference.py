@@ -130,13 +130,22 @@ class BatchPlanTracker:
         return held
 
 
+def velocity_kp(rate_time_constant: float) -> float:
+    """The velocity-mode reference's position gain, 1/s^2: with K_D = 1 / rate_time_constant, critically damped."""
+    return 0.25 / rate_time_constant**2
+
+
 class ReferencePolicy:
-    """The planned trajectory tracked by the paper's controller, as a policy of DualArmDetumble-v0.
+    """The planned trajectory tracked by the paper's controller, as a policy of DualArmDetumble-v0 (and -v1).
 
     It reads only the observation: joint angles and rates, the base's angular velocity and the time
     left (from which t follows). In the ``"torque"`` action mode it returns the computed torque divided
     by the env's torque limit, clipped to [-1, 1]; in the ``"residual"`` mode the env already adds the
-    same tracker and the policy returns zeros. Call ``reset`` at the start of an episode (a time that
+    same tracker and the policy returns zeros. In the ``"velocity"`` mode it returns the rate setpoint
+    r = theta_d_dot + T theta_d_ddot + T K_P (theta_d - theta) over ``rate_scale`` (T the rate loop's time
+    constant), for which the env's loop theta_ddot = (r - theta_dot) / T is the computed-torque law with
+    K_D = 1 / T and K_P = ``velocity_kp(T)`` (critically damped; 2 and 1 at T = 0.5 s: slower than the paper's
+    5 and 50, which the torque mode keeps). Call ``reset`` at the start of an episode (a time that
     does not advance also resets it).
 
     Args:
@@ -170,9 +179,16 @@ class ReferencePolicy:
         if t <= self._last_t:
             self.reset()
         self._last_t = t
+        if self.mode == "velocity":  # the rate setpoint whose rate loop gives the tracking law (class docstring)
+            th_d, thd_d, thdd_d = self.tracker.reference(t)
+            task = self.env.task
+            tau = task.rate_time_constant
+            q2 = obs[lay["joint_angles"]][self.tracker.selected]
+            r = thd_d + tau * thdd_d + tau * velocity_kp(tau) * (th_d - q2)
+            return np.clip(r / task.rate_scale, -1.0, 1.0).astype(np.float32)
         nu = np.concatenate([np.zeros(3), obs[lay["base_omega"]], obs[lay["joint_rates"]]])
         u = self.tracker.torque(obs[lay["joint_angles"]], nu, t, self.period)
         return np.clip(u / self.limit, -1.0, 1.0).astype(np.float32)
 
 
-__all__ = ["BatchPlanTracker", "PlanError", "PlanTracker", "ReferencePolicy", "plan_for"]
+__all__ = ["BatchPlanTracker", "PlanError", "PlanTracker", "ReferencePolicy", "plan_for", "velocity_kp"]

@@ -30,7 +30,22 @@ from mjdetumble.planning.plan_file import Plan, PlanError
 from mjdetumble.util.timing import TIME_EPS, whole_steps
 
 ENV_ID = "DualArmDetumble-v0"
-ACTION_MODES = ("torque", "residual")
+ENV_ID_V1 = "DualArmDetumble-v1"
+ACTION_MODES = ("torque", "residual", "velocity")
+REWARDS = ("telescoping", "log")  # v0's f(s) - f(s'), v1's orders of magnitude of uniaxiality
+SCENARIOS = ("case", "captures")  # the case's own start (with tumble_noise), or a random capture of its family per reset
+# (rad/s) velocity mode: the joint-rate setpoint at |a| = 1. The shipped plans' selected joints move at up to 0.15 rad/s
+# (Case 1) and 0.69 rad/s (Case 2's H9, a 1 s burst); the captures start at 0.01-0.2 rad/s
+RATE_SCALE = 0.25
+# (Seconds) velocity mode: time constant of the rate loop, theta_ddot = (rate setpoint - rate) / RATE_TIME_CONSTANT;
+# five control periods (at 0.1 s the held loop stays well damped: gain * period = 0.2). Zero action brakes the
+# joints with this time constant (the hold test brakes in 0.25-1 s)
+RATE_TIME_CONSTANT = 0.5
+# v1: the return lost by an episode whose applied torques sit at the joints' physical limit throughout (the control
+# cost is mean((tau / L)^2) * this / n_steps): a tenth of the return of a success, and below the termination penalty
+# whatever the policy does, so ending an episode early never pays
+CTRL_BUDGET_V1 = 0.1
+HELD_OUT_CAPTURE_SEED = 1000  # captures scenario: the capture seed of the held-out evaluation starts (training uses 0)
 ANALYTIC = "analytic"  # the integrator preset of the analytic closed-chain model (the batched env's physics)
 
 CONTROL_DT = 0.1  # (Seconds) control period: one env step
@@ -300,6 +315,9 @@ class Task:
         weld_pos_limit: m.
         weld_rot_limit: rad.
         tumble_noise: relative spread of the start (0: deterministic), at most ``TUMBLE_NOISE_MAX``.
+        reward: ``"telescoping"`` (v0) or ``"log"`` (v1), see ``progress`` and ``ctrl_reward``.
+        rate_scale: velocity mode, rad/s at |a| = 1.
+        rate_time_constant: velocity mode, s.
     """
 
     case: Case
@@ -316,18 +334,25 @@ class Task:
     weld_pos_limit: float
     weld_rot_limit: float
     tumble_noise: float
+    reward: str = "telescoping"
+    rate_scale: float = RATE_SCALE
+    rate_time_constant: float = RATE_TIME_CONSTANT
 
     @classmethod
     def build(cls, case: Case, state0: InitialState, *, torque_limit, control_dt, coast, tumble_noise, ctrl_cost_weight,
-              termination_penalty, range_margin, remaining_range, rate_limit, weld_pos_limit, weld_rot_limit) -> Task:
+              termination_penalty, range_margin, remaining_range, rate_limit, weld_pos_limit, weld_rot_limit,
+              reward: str = "telescoping", rate_scale: float = RATE_SCALE,
+              rate_time_constant: float = RATE_TIME_CONSTANT) -> Task:
         """Check the options and derive the bounds and the episode length.
 
         Raises:
             ValueError: an option out of its domain, a ``torque_limit`` (the action scale) above the case's
                 joint-torque limit, or T + coast not a multiple of control_dt.
         """
+        check_choice("reward", reward, REWARDS)
         for name, v in (("control_dt", control_dt), ("rate_limit", rate_limit), ("weld_pos_limit", weld_pos_limit),
-                        ("weld_rot_limit", weld_rot_limit), ("remaining_range", remaining_range)):
+                        ("weld_rot_limit", weld_rot_limit), ("remaining_range", remaining_range),
+                        ("rate_scale", rate_scale), ("rate_time_constant", rate_time_constant)):
             check_number(name, v, positive=True)
         for name, v in (("coast", coast), ("tumble_noise", tumble_noise), ("ctrl_cost_weight", ctrl_cost_weight),
                         ("termination_penalty", termination_penalty), ("range_margin", range_margin)):
@@ -356,7 +381,8 @@ class Task:
                    episode_time=total, lo=lo, hi=hi, ctrl_cost_weight=float(ctrl_cost_weight),
                    termination_penalty=float(termination_penalty),
                    rate_limit=float(rate_limit), weld_pos_limit=float(weld_pos_limit), weld_rot_limit=float(weld_rot_limit),
-                   tumble_noise=float(tumble_noise))
+                   tumble_noise=float(tumble_noise), reward=reward, rate_scale=float(rate_scale),
+                   rate_time_constant=float(rate_time_constant))
 
     # --- spaces and observation ----------------------------------------------------------------
     def observation_space(self) -> spaces.Box:
@@ -426,8 +452,30 @@ class Task:
         return np.clip(tau_sel, -self.joint_limit, self.joint_limit), np.abs(tau_sel) > self.joint_limit
 
     def ctrl_reward(self, tau_sel: np.ndarray) -> np.ndarray:
-        """(...) -ctrl_cost_weight * control_dt * sum((tau / torque_limit)^2) for applied torques (..., 8) N m."""
+        """(...) the control cost of applied torques (..., 8) N m.
+
+        telescoping (v0): -ctrl_cost_weight * control_dt * sum((tau / torque_limit)^2);
+        log (v1): -ctrl_cost_weight * mean((tau / joint_limit)^2) / n_steps, so that ``ctrl_cost_weight`` is the
+        return an episode at the joints' physical limits throughout would lose (default ``CTRL_BUDGET_V1``).
+        """
+        if self.reward == "log":
+            return -self.ctrl_cost_weight * np.mean((tau_sel / self.joint_limit) ** 2, -1) / self.n_steps
         return -self.ctrl_cost_weight * self.control_dt * np.sum((tau_sel / self.torque_limit) ** 2, -1)
+
+    def progress(self, f_prev, f_new, f0) -> np.ndarray:
+        """(...) the progress reward of a step from transverse fraction f_prev to f_new, in an episode started at f0.
+
+        telescoping (v0): f_prev - f_new (an episode's sum is f0 - f_end).
+        log (v1): [log10 max(f_prev, g) - log10 max(f_new, g)] / log10(max(f0, 10 g) / g), g = SUCCESS_THRESHOLD:
+        an episode's sum is the orders of magnitude of uniaxiality gained over those a success gains: 1 at success
+        (f_end <= 1e-4), about 0.5 at f_end = 1e-2 from f0 near 1, 0 for no change, negative for a worse spin.
+        """
+        f_prev, f_new = np.asarray(f_prev, float), np.asarray(f_new, float)
+        if self.reward == "telescoping":
+            return f_prev - f_new
+        g = SUCCESS_THRESHOLD
+        scale = np.log10(np.maximum(np.asarray(f0, float), 10.0 * g) / g)
+        return (np.log10(np.maximum(f_prev, g)) - np.log10(np.maximum(f_new, g))) / scale
 
     def is_success(self, f_final, terminated) -> np.ndarray:
         """(...) bool: the episode ended without termination and its final transverse fraction is below the threshold."""
@@ -464,6 +512,112 @@ def _entries(mask: np.ndarray, names: list[str]) -> str:
     return ", ".join(f"env {i} joint {names[j]} [{i}, {j}]" for i, j in idx[:_SHOWN].tolist()) + more
 
 
+def velocity_torque(model, selected: np.ndarray, theta: np.ndarray, nu: np.ndarray, a: np.ndarray, *,
+                    rate_scale: float, rate_time_constant: float) -> np.ndarray:
+    """The velocity mode's torques (..., 8) N m: the selected joints' rates driven to ``rate_scale * a``.
+
+    theta_ddot = (rate_scale a - theta_dot) / rate_time_constant, realized through the mixed dynamics on the nominal
+    analytic model at the measured state, tau = B22^-1 (theta_ddot - h2) (``control.computed_torque.computed_torque``
+    with K_P = 0 and K_D = 1 / rate_time_constant): zero action brakes the joints with that time constant.
+
+    Args:
+        model: the nominal analytic model.
+        selected: (8,) the actuated joints.
+        theta: (..., 14) measured joint angles, rad.
+        nu: (..., 20) measured quasi-velocities (the base CM velocity rows may be zeros: the joint rows do not use them).
+        a: (..., 8) actions in [-1, 1].
+        rate_scale: rad/s of the setpoint at abs(a) = 1.
+        rate_time_constant: s.
+    """
+    from mjdetumble.analytic import batched
+    from mjdetumble.analytic import dynamics as D
+    from mjdetumble.analytic.state import joint_index
+    from mjdetumble.control.computed_torque import computed_torque, law_on_blocks
+
+    sel = np.asarray(selected, int)
+    theta, nu = np.asarray(theta, float), np.asarray(nu, float)
+    q2, q2_dot = theta[..., sel], nu[..., joint_index(sel)]
+    zero = np.zeros_like(q2)
+    rate, kd = rate_scale * np.asarray(a, float), 1.0 / rate_time_constant
+    if batched.backend() == "numba":  # the compiled blocks (equal to the numpy path to roundoff: tests/test_env_v1.py)
+        from mjdetumble.analytic.batched_numba import mixed_selected_batch
+
+        h2, B22 = mixed_selected_batch(model, theta.reshape(-1, theta.shape[-1]), nu.reshape(-1, nu.shape[-1]), sel)
+        shape = q2.shape
+        return law_on_blocks(h2, B22, q2.reshape(-1, sel.size), q2_dot.reshape(-1, sel.size), q2.reshape(-1, sel.size),
+                             rate.reshape(-1, sel.size), zero.reshape(-1, sel.size), kp=0.0, kd=kd).reshape(shape)
+    h, B = D.condensed(D.tree_terms(model, theta, nu))
+    return computed_torque(h, B, sel, q2, q2_dot, q2, rate, zero, kp=0.0, kd=kd)
+
+
+def check_scenario(scenario, case: Case, *, action_mode: str, plan, tumble_noise) -> None:
+    """The captures scenario's rules: a packaged case's family, no plan (the starts have none), no residual mode.
+
+    Raises:
+        ValueError: naming the keyword.
+    """
+    check_choice("scenario", scenario, SCENARIOS)
+    if scenario != "captures":
+        return
+    from mjdetumble.model.cases import packaged_cases
+
+    if case.name not in packaged_cases():
+        raise ValueError(f"scenario='captures' draws random captures of a packaged case's family "
+                         f"({packaged_cases()}), got case {case.name!r}")
+    if action_mode == "residual" or plan is not None:
+        raise ValueError("scenario='captures': every reset draws a new start, which has no plan: the residual mode "
+                         "and plan= need scenario='case'")
+    if tumble_noise:
+        raise ValueError("scenario='captures' draws the start itself; tumble_noise applies to scenario='case'")
+
+
+def check_capture_seed(capture_seed) -> int:
+    """The captures scenario's capture seed: an integer >= 0 (0: the training starts; ``HELD_OUT_CAPTURE_SEED``)."""
+    if isinstance(capture_seed, bool) or not isinstance(capture_seed, numbers.Integral) or capture_seed < 0:
+        raise ValueError(f"capture_seed must be an integer >= 0, got {_show(capture_seed)}")
+    return int(capture_seed)
+
+
+def reset_capture_index(options, scenario: str, *, env: str = ENV_ID) -> int | None:
+    """The capture index of ``reset``'s options (None: a capture drawn from the generator).
+
+    ``options``: None or {}, or ``{"capture_index": k}`` (captures scenario: capture k of the capture seed, e.g.
+    held-out start k).
+
+    Raises:
+        ValueError: another option, or capture_index outside the captures scenario or not an integer >= 0.
+    """
+    options = dict(options or {})
+    k = options.pop("capture_index", None)
+    if options:
+        raise ValueError(f"{env} takes no reset options but capture_index, got {sorted(options)}")
+    if k is None:
+        return None
+    if scenario != "captures":
+        raise ValueError("reset option capture_index needs scenario='captures'")
+    if isinstance(k, bool) or not isinstance(k, numbers.Integral) or k < 0:
+        raise ValueError(f"reset option capture_index must be an integer >= 0, got {_show(k)}")
+    return int(k)
+
+
+def capture_start(model, case: Case, capture_seed: int, rng: np.random.Generator | None,
+                  index: int | None = None) -> InitialState:
+    """A random capture of ``case``'s family (``model.captures.draw_one``, the capture suite's distribution).
+
+    Capture k of ``capture_seed``, k drawn from ``rng`` (the env's generator, seeded by ``reset(seed=...)``): the
+    training starts use capture seed 0, the held-out evaluation starts ``HELD_OUT_CAPTURE_SEED``. Angles, joints
+    and limits are the case's; the base rate, the selected rates and the base linear velocity are drawn; a draw whose
+    closure is singular is drawn again (``draw_one``'s ``accept``).
+    """
+    from mjdetumble.analytic.initial import initial_state
+    from mjdetumble.model.captures import draw_one
+
+    states = []
+    k = int(rng.integers(0, 2**31 - 1)) if index is None else int(index)
+    draw_one(capture_seed, case.name, k, accept=lambda c: states.append(initial_state(model, c)))
+    return states[-1]
+
+
 def check_modes(*, action_mode: str, integrator: str, integrators, hold: str) -> None:
     """ValueError for an unknown action mode, integrator preset or hold."""
     check_choice("action_mode", action_mode, ACTION_MODES)
@@ -474,5 +628,7 @@ def check_modes(*, action_mode: str, integrator: str, integrators, hold: str) ->
 __all__ = [
     "ACTION_MODES", "ANALYTIC", "ENV_ID", "MEMORY_FRACTION", "OBSERVATION_LAYOUT", "OBS_SIZE", "SUCCESS_THRESHOLD", "Task",
     "check_case", "check_choice", "check_modes", "check_num_envs", "check_number", "check_options", "check_plan",
-    "check_render_mode", "check_substep", "env_plan", "has_display", "memory_budget",
+    "check_render_mode", "check_substep", "env_plan", "has_display", "memory_budget", "ENV_ID_V1", "REWARDS", "SCENARIOS",
+    "RATE_SCALE", "RATE_TIME_CONSTANT", "CTRL_BUDGET_V1", "HELD_OUT_CAPTURE_SEED", "check_scenario", "capture_start",
+    "velocity_torque", "check_capture_seed", "reset_capture_index",
 ]

@@ -19,16 +19,22 @@ from envs.task import (
     OBSERVATION_LAYOUT,
     RANGE_MARGIN,
     RATE_LIMIT,
+    RATE_SCALE,
+    RATE_TIME_CONSTANT,
     REMAINING_RANGE,
     TERMINATION_PENALTY,
     TORQUE_LIMIT,
     WELD_POS_LIMIT,
     WELD_ROT_LIMIT,
     Task,
+    capture_start,
+    check_capture_seed,
     check_num_envs,
     check_options,
+    check_scenario,
     check_substep,
     env_plan,
+    velocity_torque,
 )
 from mjdetumble.analytic import batched
 from mjdetumble.analytic import kinematics as K
@@ -103,7 +109,8 @@ class DualArmDetumbleVectorEnv(VectorEnv):
             at most ``envs.task.memory_budget()`` (``envs.task.MEMORY_FRACTION`` = half of the machine's RAM).
         case, plan, action_mode, torque_limit, control_dt, coast, tumble_noise, ctrl_cost_weight,
         termination_penalty, range_margin, remaining_range, rate_limit, weld_pos_limit, weld_rot_limit,
-        hold: as in the single env, checked by the same code (``envs.task``; the residual mode runs the paper's
+        hold, reward, scenario, capture_seed, rate_scale, rate_time_constant: as in the single env, checked by the
+            same code (``envs.task``; the residual mode runs the paper's
             tracker on every env). A given ``plan`` is checked against the case in every action mode.
         integrator: only ``"analytic"`` (MuJoCo presets: ``make_vec(..., vectorization_mode="sync")``).
         substep: the RK4 sub-step, s: a finite number > 0, at most ``control_dt``, dividing it into whole
@@ -151,12 +158,19 @@ class DualArmDetumbleVectorEnv(VectorEnv):
         hold: str = "predictive",
         substep: float | None = None,
         render_mode: str | None = None,
+        reward: str = "telescoping",
+        scenario: str = "case",
+        capture_seed: int = 0,
+        rate_scale: float = RATE_SCALE,
+        rate_time_constant: float = RATE_TIME_CONSTANT,
     ):
         # the single env's checks (envs.task), then the batch's own: num_envs and substep
         num_envs = check_num_envs(num_envs)
         self.case: Case = check_options(case=case, plan=plan, action_mode=action_mode, integrator=integrator,
                                         integrators={ANALYTIC: None}, hold=hold, render_mode=render_mode,
                                         render_modes=type(self).metadata["render_modes"], env=f"{ENV_ID} batched")
+        check_scenario(scenario, self.case, action_mode=action_mode, plan=plan, tumble_noise=tumble_noise)
+        self.scenario, self.capture_seed = scenario, check_capture_seed(capture_seed)
         self.num_envs, self.render_mode = num_envs, None
         self.model = load_model()
         self.state0 = initial_state(self.model, self.case)
@@ -164,13 +178,14 @@ class DualArmDetumbleVectorEnv(VectorEnv):
                                tumble_noise=tumble_noise, ctrl_cost_weight=ctrl_cost_weight,
                                termination_penalty=termination_penalty, range_margin=range_margin,
                                remaining_range=remaining_range, rate_limit=rate_limit, weld_pos_limit=weld_pos_limit,
-                               weld_rot_limit=weld_rot_limit)
+                               weld_rot_limit=weld_rot_limit, reward=reward, rate_scale=rate_scale,
+                               rate_time_constant=rate_time_constant)
         self.action_mode = action_mode
         self.control_dt, self.episode_time = self.task.control_dt, self.task.episode_time
         self.substep = check_substep(substep, self.control_dt, default=batched.SUBSTEP)
         check_num_envs(num_envs, bytes_per_env(self.case.selected.size, self.state0.nu.size, residual=action_mode == "residual"))
         # the single env's rule (envs.task.env_plan): a given plan is checked in every action mode
-        plan_, _ = env_plan(self.case, self.model, plan, action_mode, shipped=False)
+        plan_ = None if scenario == "captures" else env_plan(self.case, self.model, plan, action_mode, shipped=False)[0]
         self._tracker = None
         if action_mode == "residual":
             tracker = PlanTracker(self.case, self.model, plan_, hold=hold)
@@ -187,6 +202,7 @@ class DualArmDetumbleVectorEnv(VectorEnv):
         self._rngs = [seeding.np_random()[0] for _ in range(num_envs)]
         self._steps = np.zeros(num_envs, dtype=np.int64)
         self._f_prev = np.zeros(num_envs)
+        self._f0 = np.ones(num_envs)  # each episode's first transverse fraction (the v1 reward's scale)
         self._L0 = np.zeros((num_envs, 3))
         self._obs = np.zeros((num_envs,) + self.single_observation_space.shape)
         self._diag: dict[str, np.ndarray] = {}
@@ -264,6 +280,7 @@ class DualArmDetumbleVectorEnv(VectorEnv):
         self._set_start(reset)
         diag, L_world = self._measure()
         self._L0[reset] = L_world[reset]
+        self._f0[reset] = diag["transverse_fraction"][reset]
         step = self._judge(run, finite, bad_tau, diag)
         self._f_prev = diag["transverse_fraction"].copy()  # a diverged env's is that of its kept state
         self._update_obs(reset | (run & finite & ~bad_tau), diag)
@@ -286,6 +303,10 @@ class DualArmDetumbleVectorEnv(VectorEnv):
     def _start_states(self, idx: np.ndarray) -> batched.BatchState:
         """Starting states of the envs idx, with the tumble noise drawn from each env's generator."""
         st, s, sel, n = self.state0, self.task.tumble_noise, self.case.selected, idx.size
+        if self.scenario == "captures":  # a new capture of the case's family per env (envs.task.capture_start)
+            starts = [capture_start(self.model, self.case, self.capture_seed, self._rngs[i]) for i in idx]
+            rows = lambda name: np.array([getattr(x, name) for x in starts], float)  # noqa: E731
+            return batched.BatchState(rows("base_pos"), rows("base_quat"), rows("theta"), rows("nu"))
         nu = np.tile(st.nu, (n, 1))
         if s > 0.0:
             draws = np.array([np.concatenate([self._rngs[i].uniform(-1.0, 1.0, 3), self._rngs[i].uniform(-1.0, 1.0, sel.size)])
@@ -318,6 +339,7 @@ class DualArmDetumbleVectorEnv(VectorEnv):
         diag, L_world = self._measure() if mask.all() or not self._diag else self._measure_rows(np.flatnonzero(mask))
         self._L0[mask] = L_world[mask]
         self._f_prev[mask] = diag["transverse_fraction"][mask]
+        self._f0[mask] = self._f_prev[mask]
         self._update_obs(mask, diag)
 
     def _measure(self) -> tuple[dict[str, np.ndarray], np.ndarray]:
@@ -350,6 +372,14 @@ class DualArmDetumbleVectorEnv(VectorEnv):
 
     def _torques(self, run: np.ndarray, a: np.ndarray) -> np.ndarray:
         """(N, 8) torques of the selected joints (zero where not run), N m; the tracker's added in the residual mode."""
+        if self.action_mode == "velocity":
+            tau_sel = np.zeros_like(a)
+            idx = np.flatnonzero(run)
+            if idx.size:
+                s, t = self._s, self.task
+                tau_sel[idx] = velocity_torque(self.model, self.case.selected, s.theta[idx], s.nu[idx], a[idx],
+                                               rate_scale=t.rate_scale, rate_time_constant=t.rate_time_constant)
+            return tau_sel
         tau_sel = np.where(run[:, None], self.task.torque_limit * a, 0.0)
         if self._tracker is not None:
             idx = np.flatnonzero(run)
@@ -393,7 +423,7 @@ class DualArmDetumbleVectorEnv(VectorEnv):
         reason[bad_tau] = "non_finite_torque"
         terminated = run & (reason != "")
         physical = finite & ~bad_tau
-        progress = np.where(run & physical, self._f_prev - diag["transverse_fraction"], 0.0)
+        progress = np.where(run & physical, self.task.progress(self._f_prev, diag["transverse_fraction"], self._f0), 0.0)
         return {"reward_progress": progress, "reward_termination": np.where(terminated, -self.task.termination_penalty, 0.0),
                 "termination_reason": reason, "terminated": terminated}
 

@@ -517,6 +517,15 @@ row("bench", "vec-sizes-0", "--section env --vec-sizes 0", r"--vec-sizes", "bad-
 row("bench", "json-dir", "--section bogus --json adir", r"--json", "bad-output")
 
 # ---- captures.py
+row("baselines", "captures-0", "--captures 0 --out b", r"--captures", "bad-number")
+row("baselines", "captures-huge", "--captures 1e9 --out b", r"--captures", "bad-number")
+row("baselines", "integrator-unknown", "--integrator analytic --out b", r"--integrator", "bad-name")
+row("baselines", "plan-budget-without-plan", "--plan-budget 5 --out b", r"--plan-budget", "cross-check")
+row("baselines", "plan-budget-nan", "--plan-captures --plan-budget nan --out b", r"--plan-budget", "bad-number")
+row("baselines", "out-is-file", "--out afile", r"--out", "bad-output")
+row("baselines", "out-holds-other-files", "--out .", r"--out", "bad-output")
+row("baselines", "workers-0", "--workers 0 --out b", r"--workers", "bad-number")
+row("baselines", "scheduler-bad", "--scheduler nowhere --out b", r"--scheduler", "bad-address")
 row("captures", "n-0", "--n 0 --out c", r"--n", "bad-number")
 row("captures", "n-1e300", "--n 1e300 --out c", r"--n", "bad-number")
 row("captures", "cases-twice", "--cases case1 case1 --out c", r"--cases", "cross-check")

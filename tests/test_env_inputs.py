@@ -110,6 +110,13 @@ KEYWORD_CASES = [
     (dict(substep=0.0037), ValueError, r"substep \(0.0037 s\) must divide control_dt \(0.1 s\) into whole steps", VECTOR),
     (dict(substep=1.0), ValueError, r"substep \(1 s\) must not exceed control_dt \(0.1 s\)", VECTOR),
     (dict(substep=0.05, control_dt=0.02, case="case2", torque_limit=250.0), ValueError, r"substep .* must not exceed", VECTOR),
+    # v1's keywords (issue 28)
+    (dict(reward="exp"), ValueError, r"reward", BOTH),
+    (dict(scenario="random"), ValueError, r"scenario", BOTH),
+    (dict(scenario="captures", capture_seed=True), ValueError, r"capture_seed must be an integer >= 0", BOTH),
+    (dict(scenario="captures", case="PATHCASE"), ValueError, r"scenario='captures' draws random captures", BOTH),
+    (dict(rate_scale=-1.0), ValueError, r"rate_scale", BOTH),
+    (dict(rate_time_constant=0), ValueError, r"rate_time_constant", BOTH),
 ]
 
 _CASES = [pytest.param(kind, kw, err, match, id=f"{kind}-{'-'.join(f'{k}={v!r}'[:40] for k, v in kw.items())}")
@@ -117,7 +124,13 @@ _CASES = [pytest.param(kind, kw, err, match, id=f"{kind}-{'-'.join(f'{k}={v!r}'[
 
 
 def _resolve(kw: dict, plan) -> dict:
-    return {k: (plan if v == "PLAN2" else v) for k, v in kw.items()}
+    import dataclasses
+
+    from mjdetumble.model.cases import load_case
+
+    # a case of one's own (not a packaged case's family): Case 1 renamed
+    special = {"PLAN2": lambda: plan, "PATHCASE": lambda: dataclasses.replace(load_case(1), name="mine")}
+    return {k: (special[v]() if isinstance(v, str) and v in special else v) for k, v in kw.items()}
 
 
 def test_the_table_is_large_and_covers_every_keyword():

@@ -457,6 +457,34 @@ def mixed_selected(model: Model, theta: np.ndarray, nu: np.ndarray, selected: np
     return h2, B22
 
 
+@nb.njit(parallel=True, cache=True)
+def _mixed_all(th, nu, idx, c, h_out, B_out):
+    for s in nb.prange(th.shape[0]):
+        _mixed_one(th[s], nu[s], idx, c, h_out[s], B_out[s])
+
+
+@nb.njit(**_JIT)
+def _mixed_serial(th, nu, idx, c, h_out, B_out):
+    for s in range(th.shape[0]):
+        _mixed_one(th[s], nu[s], idx, c, h_out[s], B_out[s])
+
+
+def mixed_selected_batch(model: Model, theta: np.ndarray, nu: np.ndarray,
+                         selected: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``mixed_selected`` of N systems at once (theta (N, 14), nu (N, 20)): h2 (N, 8), B22 (N, 8, 8), compiled.
+
+    The velocity action mode of the batched env (``envs.task.velocity_torque``); threads over the systems
+    from ``_PARALLEL_MIN`` on.
+    """
+    idx = 6 + np.asarray(selected, np.int64)
+    th, v = np.ascontiguousarray(theta, float), np.ascontiguousarray(nu, float)
+    h2, B22 = np.empty((th.shape[0], idx.size)), np.empty((th.shape[0], idx.size, idx.size))
+    if th.shape[0]:
+        kernel = _mixed_all if th.shape[0] >= _PARALLEL_MIN else _mixed_serial
+        kernel(th, v, idx, _constants_of(model), h2, B22)
+    return h2, B22
+
+
 def _constants_of(model: Model) -> tuple:
     cached = model.__dict__.get("_batched_numba_constants")
     if cached is None:
@@ -499,13 +527,18 @@ def advance_packed(model: Model, Y: np.ndarray, tau: np.ndarray, n: int, h: floa
 
 
 def warm_up() -> None:
-    """Compile (or load from numba's cache) the tracker's kernel, ``mixed_selected``: ``make setup`` runs it once.
+    """Compile (or load from numba's cache) the tracker's kernels: ``make setup`` runs it once.
+
+    ``mixed_selected``, and the batched env's velocity mode's ``mixed_selected_batch``.
 
     A fresh checkout compiles it at its first call (7.5 s measured; a fresh clone's first ``make demo``
     reached its first frame after 24.5 s, against under 1 s once compiled). The values of this call (the
     model at zero angles and rates) are not used.
     """
-    mixed_selected(load_model(), np.zeros(N_JOINTS), np.zeros(_NV), np.arange(8))
+    model = load_model()
+    mixed_selected(model, np.zeros(N_JOINTS), np.zeros(_NV), np.arange(8))
+    for n in (1, _PARALLEL_MIN):  # the velocity action mode's batch kernel, serial and threaded (issue 28)
+        mixed_selected_batch(model, np.zeros((n, N_JOINTS)), np.zeros((n, _NV)), np.arange(8))
 
 
-__all__ = ["advance_packed", "constants", "measure_packed", "mixed_selected", "warm_up"]
+__all__ = ["advance_packed", "constants", "measure_packed", "mixed_selected", "mixed_selected_batch", "warm_up"]

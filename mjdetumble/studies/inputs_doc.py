@@ -9,6 +9,7 @@ from mjdetumble.model.params import MODEL_SCHEMA
 from mjdetumble.model.schema import markdown
 from mjdetumble.planning.plan_schema import DECISION_SCHEMA, FAMILY_SCHEMA, PLAN_SCHEMA, RULES
 from mjdetumble.studies.fuel.schema import AXES_SIGMA_RATIO_MIN, THREE_AXIS_ROW, THRUSTER_SCHEMA
+from mjdetumble.studies.jobs.baselines import BaselinesJob
 from mjdetumble.studies.jobs.captures import CapturesJob
 from mjdetumble.studies.jobs.crossval import CrossvalJob
 from mjdetumble.studies.jobs.fuel import FuelJob
@@ -78,7 +79,8 @@ JOB_OPTIONS = (("scripts/track.py", TrackJob), ("scripts/plan.py", PlanJob), ("s
                ("scripts/plan_suite.py", PlanSuiteJob), ("scripts/plan_seeds.py", PlanSeedsJob),
                ("scripts/crossval.py", CrossvalJob), ("scripts/fuel.py", FuelJob), ("scripts/replan.py", ReplanFigureJob),
                ("scripts/torque_study.py", TorqueStudyJob), ("scripts/train.py", TrainJob),
-               ("scripts/show_model.py", ShowModelJob), ("scripts/captures.py", CapturesJob))
+               ("scripts/show_model.py", ShowModelJob), ("scripts/captures.py", CapturesJob),
+               ("scripts/baselines.py", BaselinesJob))
 _OPTIONS_HEADER = """## Command-line options
 
 The options of these scripts are declared once, as the fields of one frozen dataclass per job
