@@ -11,6 +11,7 @@ from gymnasium.error import ResetNeeded
 from envs.mujoco_base import PlantMujocoEnv
 from envs.reference import PlanTracker
 from envs.task import (
+    ACTION_MODE_TABLE,
     ACTION_MODES,
     ANALYTIC,
     CONTROL_DT,
@@ -34,7 +35,6 @@ from envs.task import (
     check_scenario,
     env_plan,
     reset_capture_index,
-    velocity_torque,
 )
 from mjdetumble.analytic import batched
 from mjdetumble.analytic import kinematics as K
@@ -405,7 +405,7 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
             self._tracker = None
             return
         self.plan, self._plan_error = env_plan(self.case, self.analytic_model, plan, self.action_mode)
-        residual = self.action_mode == "residual"
+        residual = ACTION_MODE_TABLE[self.action_mode].needs_plan  # the residual mode: the plan's tracker
         self._tracker = PlanTracker(self.case, self.analytic_model, self.plan, hold=hold) if residual else None
 
     # --- MujocoEnv hooks ---------------------------------------------------------------------
@@ -493,14 +493,9 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
         if self._ended:
             raise ResetNeeded(f"{ENV_ID}: the episode ended (terminated or truncated); call reset() before step()")
         a = self.task.check_action(action, shape=(self.case.selected.size,), names=self.selected_names)
-        if self.action_mode == "velocity":
-            command = velocity_torque(self.analytic_model, self._sel, self.plant.joint_angles(), self.plant.nu(), a,
-                                      rate_scale=self.task.rate_scale, rate_time_constant=self.task.rate_time_constant)
-        else:
-            command = self.torque_limit * a
-        if self._tracker is not None:
-            t = self._step_count * self.control_dt
-            command = command + self._tracker.torque(self.plant.joint_angles(), self.plant.nu(), t, self.control_dt)
+        theta, nu, t = self.plant.joint_angles(), self.plant.nu(), self._step_count * self.control_dt
+        tracker = None if self._tracker is None else (lambda: self._tracker.torque(theta, nu, t, self.control_dt))
+        command = self.task.command(self.action_mode, a, model=self.analytic_model, theta=theta, nu=nu, tracker=tracker)
         saturated = np.zeros(command.shape, bool)
         if np.all(np.isfinite(command)):
             tau_sel, saturated = self.task.limit_torque(command)

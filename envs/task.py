@@ -18,6 +18,7 @@ import math
 import numbers
 import os
 import sys
+from collections.abc import Callable
 
 import numpy as np
 from gymnasium import spaces
@@ -31,7 +32,7 @@ from mjdetumble.util.timing import TIME_EPS, whole_steps
 
 ENV_ID = "DualArmDetumble-v0"
 ENV_ID_V1 = "DualArmDetumble-v1"
-ACTION_MODES = ("torque", "residual", "velocity")
+ACTION_MODES = ("torque", "residual", "velocity")  # the keys of ACTION_MODE_TABLE (below)
 REWARDS = ("telescoping", "log")  # v0's f(s) - f(s'), v1's orders of magnitude of uniaxiality
 SCENARIOS = ("case", "captures")  # the case's own start (with tumble_noise), or a random capture of its family per reset
 # (rad/s) velocity mode: the joint-rate setpoint at |a| = 1. The shipped plans' selected joints move at up to 0.15 rad/s
@@ -439,6 +440,11 @@ class Task:
                              "(scale is torque_limit)")
         return a
 
+    def command(self, action_mode: str, a: np.ndarray, *, model, theta: np.ndarray, nu: np.ndarray,
+                tracker: Callable | None = None) -> np.ndarray:
+        """The commanded torques (..., 8) N m of checked actions ``a`` in ``action_mode`` (``ACTION_MODE_TABLE``)."""
+        return ACTION_MODE_TABLE[action_mode].command(self, a, model=model, theta=theta, nu=nu, tracker=tracker)
+
     def limit_torque(self, tau_sel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The torques the joints apply: commanded torques (..., 8) N m clipped at +-``joint_limit``.
 
@@ -564,7 +570,7 @@ def check_scenario(scenario, case: Case, *, action_mode: str, plan, tumble_noise
     if case.name not in packaged_cases():
         raise ValueError(f"scenario='captures' draws random captures of a packaged case's family "
                          f"({packaged_cases()}), got case {case.name!r}")
-    if action_mode == "residual" or plan is not None:
+    if ACTION_MODE_TABLE[action_mode].needs_plan or plan is not None:
         raise ValueError("scenario='captures': every reset draws a new start, which has no plan: the residual mode "
                          "and plan= need scenario='case'")
     if tumble_noise:
@@ -618,6 +624,40 @@ def capture_start(model, case: Case, capture_seed: int, rng: np.random.Generator
     return states[-1]
 
 
+@dataclasses.dataclass(frozen=True)
+class ActionMode:
+    """One action interface: how an action (..., 8) in [-1, 1] becomes the commanded torques (..., 8) N m.
+
+    ``command(task, a, model=, theta=, nu=, tracker=)``: ``theta`` (..., 14) and ``nu`` (..., 20) the measured state,
+    ``tracker`` a zero-argument callable giving the plan tracker's torques (..., 8) for those rows (None when the
+    env has no tracker). Both envs call ``Task.command``, never a mode's code of their own: a new mode is one entry of
+    ``ACTION_MODE_TABLE``.
+    """
+
+    name: str
+    scale: str  # what abs(a) = 1 means, for the docs
+    command: Callable
+    needs_plan: bool = False  # the env builds the plan tracker (``tracker`` is given)
+
+
+ACTION_MODE_TABLE = {m.name: m for m in (
+    ActionMode("torque", "torque_limit N m",
+               lambda task, a, **_: task.torque_limit * a),
+    ActionMode("residual", "torque_limit N m added to the plan tracker's torque",
+               lambda task, a, *, tracker, **_: task.torque_limit * a + tracker(), needs_plan=True),
+    ActionMode("velocity", "rate_scale rad/s of the joint-rate setpoint",
+               lambda task, a, *, model, theta, nu, **_: velocity_torque(
+                   model, task.case.selected, theta, nu, a, rate_scale=task.rate_scale,
+                   rate_time_constant=task.rate_time_constant)),
+)}
+assert tuple(ACTION_MODE_TABLE) == ACTION_MODES
+
+
+def env_id(options: dict) -> str:
+    """The registered id whose reward ``options`` use: v1 for the log reward, else v0 (same classes, same numbers)."""
+    return ENV_ID_V1 if options.get("reward") == "log" else ENV_ID
+
+
 def check_modes(*, action_mode: str, integrator: str, integrators, hold: str) -> None:
     """ValueError for an unknown action mode, integrator preset or hold."""
     check_choice("action_mode", action_mode, ACTION_MODES)
@@ -630,5 +670,5 @@ __all__ = [
     "check_case", "check_choice", "check_modes", "check_num_envs", "check_number", "check_options", "check_plan",
     "check_render_mode", "check_substep", "env_plan", "has_display", "memory_budget", "ENV_ID_V1", "REWARDS", "SCENARIOS",
     "RATE_SCALE", "RATE_TIME_CONSTANT", "CTRL_BUDGET_V1", "HELD_OUT_CAPTURE_SEED", "check_scenario", "capture_start",
-    "velocity_torque", "check_capture_seed", "reset_capture_index",
+    "velocity_torque", "check_capture_seed", "reset_capture_index", "ActionMode", "ACTION_MODE_TABLE", "env_id",
 ]

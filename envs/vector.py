@@ -11,6 +11,7 @@ from gymnasium.vector.utils import batch_space
 
 from envs.reference import BatchPlanTracker, PlanTracker
 from envs.task import (
+    ACTION_MODE_TABLE,
     ANALYTIC,
     CONTROL_DT,
     CTRL_COST_WEIGHT,
@@ -34,7 +35,6 @@ from envs.task import (
     check_scenario,
     check_substep,
     env_plan,
-    velocity_torque,
 )
 from mjdetumble.analytic import batched
 from mjdetumble.analytic import kinematics as K
@@ -173,6 +173,7 @@ class DualArmDetumbleVectorEnv(VectorEnv):
         self.scenario, self.capture_seed = scenario, check_capture_seed(capture_seed)
         self.num_envs, self.render_mode = num_envs, None
         self.model = load_model()
+        self.nominal_model = self.model  # the controller's (velocity mode) even when a study perturbs self.model
         self.state0 = initial_state(self.model, self.case)
         self.task = Task.build(self.case, self.state0, torque_limit=torque_limit, control_dt=control_dt, coast=coast,
                                tumble_noise=tumble_noise, ctrl_cost_weight=ctrl_cost_weight,
@@ -187,7 +188,7 @@ class DualArmDetumbleVectorEnv(VectorEnv):
         # the single env's rule (envs.task.env_plan): a given plan is checked in every action mode
         plan_ = None if scenario == "captures" else env_plan(self.case, self.model, plan, action_mode, shipped=False)[0]
         self._tracker = None
-        if action_mode == "residual":
+        if ACTION_MODE_TABLE[action_mode].needs_plan:  # the residual mode: the plan's tracker on every env
             tracker = PlanTracker(self.case, self.model, plan_, hold=hold)
             self._tracker = BatchPlanTracker(tracker, num_envs)
         self.single_observation_space = self.task.observation_space()
@@ -372,20 +373,15 @@ class DualArmDetumbleVectorEnv(VectorEnv):
 
     def _torques(self, run: np.ndarray, a: np.ndarray) -> np.ndarray:
         """(N, 8) torques of the selected joints (zero where not run), N m; the tracker's added in the residual mode."""
-        if self.action_mode == "velocity":
-            tau_sel = np.zeros_like(a)
-            idx = np.flatnonzero(run)
-            if idx.size:
-                s, t = self._s, self.task
-                tau_sel[idx] = velocity_torque(self.model, self.case.selected, s.theta[idx], s.nu[idx], a[idx],
-                                               rate_scale=t.rate_scale, rate_time_constant=t.rate_time_constant)
-            return tau_sel
-        tau_sel = np.where(run[:, None], self.task.torque_limit * a, 0.0)
-        if self._tracker is not None:
-            idx = np.flatnonzero(run)
+        tau_sel = np.zeros_like(a)
+        idx = np.flatnonzero(run)
+        if idx.size:
             s = self._s
-            tau_sel[idx] += self._tracker.torque(idx, s.theta[idx], s.nu[idx], self._steps[idx] * self.control_dt,
-                                                 self.control_dt)
+            theta, nu = s.theta[idx], s.nu[idx]
+            tracker = None if self._tracker is None else (lambda: self._tracker.torque(
+                idx, theta, nu, self._steps[idx] * self.control_dt, self.control_dt))
+            tau_sel[idx] = self.task.command(self.action_mode, a[idx], model=self.nominal_model, theta=theta, nu=nu,
+                                             tracker=tracker)
         return tau_sel
 
     def _simulate(self, sim: np.ndarray, tau_sel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

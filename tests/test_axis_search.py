@@ -63,6 +63,7 @@ def test_regularity_agrees_with_the_rollout(model, case1):
     np.testing.assert_array_equal(np.array(regular) == 1.0, ok)
 
 
+@pytest.mark.slow  # the reconstruction study, small: 35 s (the default suite stays under 10 min on 2 cores)
 def test_reconstruct_small_run(tmp_path):
     """The whole search, small: every stage runs, the report files are written, the top rows are planned."""
     out = tmp_path / "r"

@@ -240,6 +240,7 @@ def test_a_plan_through_ill_conditioned_configurations_is_refused(model):
     assert strict.attempts[0].status.startswith("ill-conditioned")
 
 
+@pytest.mark.slow  # a whole two-block search: 28 s (the default suite stays under 10 min on 2 cores)
 def test_the_gentle_starts_of_every_range_run_before_any_wide_start(model, capture1):
     """The two passes of a block: each point's gentle starts first, then the wide starts; rollouts counted once each."""
     few = dict(max_iter=2, restarts=1, wide_restarts=1, final_wide_restarts=1, final_global_restarts=0, more_brakes=0,

@@ -171,3 +171,32 @@ def test_the_compiled_velocity_torque_equals_the_numpy_one():
     np.testing.assert_allclose(fast, slow, rtol=1e-9, atol=1e-9)
     one = velocity_torque(model, case.selected, theta[0], nu[0], a[0], **kw)  # a single state: the same law
     np.testing.assert_allclose(one, fast[0], rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("mode", sorted(__import__("envs.task", fromlist=["x"]).ACTION_MODE_TABLE))
+@pytest.mark.parametrize("reward", ["telescoping", "log"])
+def test_every_action_mode_and_reward_runs_the_same_in_both_envs(mode, reward):
+    """The mode table (envs.task.ACTION_MODE_TABLE) and the rewards: the batched env equals the single analytic env."""
+    rng = np.random.default_rng(7)
+    actions = rng.uniform(-0.2, 0.2, (25, 8)).astype(np.float32)
+    kw = dict(action_mode=mode, reward=reward)
+    single = DualArmDetumbleEnv(integrator="analytic", **kw)
+    batch = DualArmDetumbleVectorEnv(1, **kw)
+    o1, _ = single.reset(seed=2)
+    o2, _ = batch.reset(seed=2)
+    for a in actions:
+        o1, r1, t1, _, i1 = single.step(a)
+        o2, r2, t2, _, _ = batch.step(a[None])
+        np.testing.assert_allclose(o2[0], o1, rtol=1e-9, atol=1e-11)
+        assert r2[0] == pytest.approx(r1, rel=1e-8, abs=1e-12) and bool(t2[0]) == t1
+        if t1:
+            break
+
+
+@pytest.mark.parametrize("kwargs", [dict(), dict(scenario="captures"), dict(action_mode="torque"),
+                                    dict(action_mode="residual"),
+                                    dict(case="case2", control_dt=0.02, rate_scale=1.0, rate_time_constant=0.1)])
+def test_sb3_check_env_passes_for_v1(kwargs):
+    """Stable-Baselines3's env checker, where the learning stack is installed (make rl)."""
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    sb3_checker.check_env(gym.make("DualArmDetumble-v1", integrator="analytic", **kwargs).unwrapped, warn=True)

@@ -25,8 +25,10 @@ class TrainJob:
     """The options of ``scripts/train.py`` and ``run``."""
 
     algo: str = opt.option("ppo", "algorithm", kind="choice", choices=("ppo", "sac"))
-    mode: str = opt.option("torque", "action mode: torques, or a residual on the plan's computed-torque tracker",
-                           kind="choice", choices=("torque", "residual"))
+    mode: str = opt.option("torque", "action mode: torques, a residual on the plan's computed-torque tracker, or joint-rate "
+                           "setpoints (velocity: zero action brakes)", kind="choice", choices=("torque", "residual", "velocity"))
+    env: str = opt.option("v0", "reward of the env: v0 (DualArmDetumble-v0's f(s) - f(s')) or v1 (DualArmDetumble-v1's "
+                          "orders of magnitude and its control cost)", kind="choice", choices=("v0", "v1"))
     steps: int | None = opt.option(None, "env steps of training (default 1000000; --quick 300000)", kind="int", low=0,
                                    low_open=True, high=STEPS_MAX, why="a billion steps is 14 hours")
     num_envs: int | None = opt.option(None, "batched envs (default 256 for ppo, 32 for sac)", kind="int", low=0,
@@ -56,6 +58,8 @@ class TrainJob:
                                                    why="[choice]")
     gamma: float = opt.option(0.995, "discount", low=0, low_open=True, high=1, why="a discount")
     gae_lambda: float = opt.option(0.95, "PPO's GAE lambda", low=0, high=1, why="a fraction")
+    learning_rate: float = opt.option(3e-4, "Adam's learning rate (SB3's default)", low=0, low_open=True, high=1e-1,
+                                      why="[choice] above 0.1 a step overshoots any of these networks")
     eval_every: int | None = opt.option(None, "env steps between MuJoCo evaluations (default 200000; --quick 75000)",
                                         kind="int", low=0, low_open=True, high=STEPS_MAX, why="at most the steps")
     quiet: bool = opt.option(False, "no progress bar", kind="bool")
@@ -75,8 +79,8 @@ def main(argv: list[str] | None = None, *, description: str | None = None) -> in
 
 
 # what --eval ignores: the policy file holds the algorithm, env options and network it was trained with
-_TRAINING_ONLY = ("algo", "mode", "steps", "num_envs", "seed", "case", "tumble_noise", "out", "quick", "reward_scale",
-                  "net", "log_std", "raw_obs", "termination_penalty", "gamma", "gae_lambda", "eval_every")
+_TRAINING_ONLY = ("algo", "mode", "env", "steps", "num_envs", "seed", "case", "tumble_noise", "out", "quick", "reward_scale",
+                  "net", "log_std", "raw_obs", "termination_penalty", "gamma", "gae_lambda", "eval_every", "learning_rate")
 
 
 def _check_policy_path(path: Path) -> None:

@@ -166,8 +166,8 @@ def markdown(summary: dict, *, captures_planned: int, captures: int) -> str:
         elif tier == "captures":
             lines.append(f"| (reference planned) | {captures_planned} of {captures} starts | | | | | |")
         lines.append("")
-    lines.append("| PPO | - | not run here: the learning stack (`make rl`) was not installed on this machine | "
-                 "| | | |")
+    lines.append("| PPO | - | trained on case1 only, with scripts/train.py --env v1 --mode velocity: see docs/learning.md, "
+                 "'PPO on v1' (docs/learning_v1.json) | | | | |")
     return "\n".join(lines) + "\n"
 
 

@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 
 import envs  # noqa: F401  (registers the id)
-from envs.task import ENV_ID
+from envs.task import env_id
 from mjdetumble.model.params import Model
 from mjdetumble.studies.learning.plants import set_mujoco_plant
 
@@ -44,7 +44,7 @@ def summary(episodes: Sequence[dict]) -> dict:
 
 def make_env(*, integrator: str = "default", plant_model: Model | None = None, render: bool = False, **options):
     """The single MuJoCo env (``gym.make``), its plant perturbed to ``plant_model`` if given."""
-    env = gym.make(ENV_ID, integrator=integrator, render_mode="rgb_array" if render else None, **options)
+    env = gym.make(env_id(options), integrator=integrator, render_mode="rgb_array" if render else None, **options)
     if plant_model is not None:
         set_mujoco_plant(env, plant_model)
     return env

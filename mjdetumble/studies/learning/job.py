@@ -42,12 +42,12 @@ def batched_return(policy, seeds, plants, options: dict) -> dict:
     """The same episodes on the batched analytic env (one env each): mean return and median final f."""
     import gymnasium as gym
 
-    from envs.task import ENV_ID
+    from envs.task import env_id
     from mjdetumble.studies.learning.plants import set_batched_plant
 
     rets, fs = [], []
     for j, s in enumerate(seeds):
-        v = gym.make_vec(ENV_ID, num_envs=1, vectorization_mode="vector_entry_point", **options)
+        v = gym.make_vec(env_id(options), num_envs=1, vectorization_mode="vector_entry_point", **options)
         if plants[j % len(plants)] is not None:
             set_batched_plant(v, plants[j % len(plants)])
         obs, _ = v.reset(seed=int(s))
@@ -142,7 +142,7 @@ def _config(o: dict) -> TrainConfig:
         num_envs=o["num_envs"] or (256 if o["algo"] == "ppo" else 32), seed=o["seed"], case=load_case(o["case"]).name,
         tumble_noise=o["tumble_noise"], inertia_error=o["inertia_error"], reward_scale=o["reward_scale"], net=tuple(o["net"]),
         log_std_init=o["log_std"], scale_obs=not o["raw_obs"], train_penalty=o["termination_penalty"],
-        gamma=o["gamma"], gae_lambda=o["gae_lambda"],
+        gamma=o["gamma"], gae_lambda=o["gae_lambda"], env=o["env"], learning_rate=o["learning_rate"],
         eval_every=o["eval_every"] or (QUICK["eval_every"] if quick else 200_000))
 
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 import gymnasium as gym
 
 import envs  # noqa: F401  (registers the id)
-from envs.task import ENV_ID
+from envs.task import env_id
 from mjdetumble.model.params import Model, load_model
 from mjdetumble.studies.robustness.draws import trial_seed
 from mjdetumble.studies.tracking import plant_model_for
@@ -32,13 +32,13 @@ def plant_models(error: float, trials, *, seed: int = 0, model: Model | None = N
 def batched_envs(num_envs: int, *, error: float, groups: int, seed: int, **env_options) -> list:
     """Batched envs for training: ``groups`` groups of envs, one perturbed plant each (one nominal group if error is 0)."""
     if error == 0.0:
-        return [gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", **env_options)]
+        return [gym.make_vec(env_id(env_options), num_envs=num_envs, vectorization_mode="vector_entry_point", **env_options)]
     groups = max(1, min(groups, num_envs))
     sizes = [num_envs // groups + (1 if g < num_envs % groups else 0) for g in range(groups)]
     models = plant_models(error, range(TRAIN_TRIAL0 + seed * groups, TRAIN_TRIAL0 + (seed + 1) * groups))
     out = []
     for n, m in zip(sizes, models, strict=True):
-        v = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **env_options)
+        v = gym.make_vec(env_id(env_options), num_envs=n, vectorization_mode="vector_entry_point", **env_options)
         set_batched_plant(v, m)
         out.append(v)
     return out

@@ -40,11 +40,18 @@ class TrainConfig:
     eval_every: int = 100_000  # env steps between MuJoCo evaluations
     eval_episodes: int = 2
     eval_integrator: str = "fast"
+    env: str = "v0"  # "v1": DualArmDetumble-v1's reward and control cost (envs.V1_DEFAULTS), on the same classes
+    learning_rate: float = 3e-4
 
     @property
     def env_options(self) -> dict:
         """Options of both envs (batched and MuJoCo)."""
-        return {"case": self.case, "action_mode": self.mode, "tumble_noise": self.tumble_noise}
+        out = {"case": self.case, "action_mode": self.mode, "tumble_noise": self.tumble_noise}
+        if self.env == "v1":
+            from envs import V1_DEFAULTS
+
+            out.update({k: v for k, v in V1_DEFAULTS.items() if k != "action_mode"})
+        return out
 
 
 def scaler_for(cfg: TrainConfig, venv) -> ObservationScaler | None:
@@ -65,11 +72,12 @@ def _model(cfg: TrainConfig, vec):
     if cfg.algo == "ppo":
         n_steps = max(8, cfg.rollout // cfg.num_envs)
         return sb3.PPO("MlpPolicy", vec, n_steps=n_steps, batch_size=min(2048, n_steps * cfg.num_envs), n_epochs=5,
-                       learning_rate=3e-4, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, clip_range=0.2, ent_coef=0.0, **kw)
+                       learning_rate=cfg.learning_rate, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, clip_range=0.2,
+                       ent_coef=0.0, **kw)
     if cfg.algo == "sac":
         kw["policy_kwargs"] = {"net_arch": list(cfg.net), "log_std_init": cfg.log_std_init}
         return sb3.SAC("MlpPolicy", vec, buffer_size=300_000, batch_size=256, learning_starts=5_000, gamma=cfg.gamma,
-                       train_freq=1, gradient_steps=max(1, cfg.num_envs // 8), learning_rate=3e-4, **kw)
+                       train_freq=1, gradient_steps=max(1, cfg.num_envs // 8), learning_rate=cfg.learning_rate, **kw)
     raise ValueError(f"algo must be ppo or sac, got {cfg.algo!r}")
 
 
