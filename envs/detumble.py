@@ -183,10 +183,11 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
         reward_progress = [log10 max(f(s), g) - log10 max(f(s'), g)] / log10(max(f0, 10 g) / g)
         reward_ctrl     = -ctrl_cost_weight * mean_i (tau_i / L_i)^2 / n_steps      (L the case's joint limit)
 
-    so an episode's progress sums to 1 at success, about 0.5 at f_end = 1e-2 and 0.12 for the brake (zero action in
-    the velocity mode, Case 1), and ``ctrl_cost_weight`` (v1: 0.1, ``task.CTRL_BUDGET_V1``) is what an episode at
-    the joints' physical limits throughout would lose: less than the termination penalty, so ending early never
-    pays. On the last step of an
+    so an episode's progress sums to 1 at success (from any f0 >= 1e-3), about 0.5 at f_end = 1e-2 and 0.12 for the
+    brake (zero action in the velocity mode, Case 1), and ``ctrl_cost_weight`` (v1: 0.1, ``task.CTRL_BUDGET_V1``)
+    is what an episode at the joints' physical limits throughout would lose: less than the termination penalty,
+    so saving control cost never pays for ending early (a spin that is about to worsen by more than the penalty's
+    worth of progress still can). On the last step of an
     episode (terminated or truncated) ``info["is_success"]`` is True when the episode was not terminated
     and its final f is below ``envs.task.SUCCESS_THRESHOLD`` = 1e-4 (the planner's goal J < 1e-8).
 
@@ -267,8 +268,8 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
     | reward | "telescoping" | ``"telescoping"`` (v0's f(s) - f(s')) or ``"log"`` (v1: orders of magnitude, see Rewards) |
     | scenario | "case" | ``"case"``: the case's start; ``"captures"``: a random capture of the case's family per reset (below) |
     | capture_seed | 0 | captures: the starts' capture seed (0: training; ``task.HELD_OUT_CAPTURE_SEED``: held out) |
-    | rate_scale | 0.25 | velocity mode: rad/s of the rate setpoint at abs(a) = 1 (``task.RATE_SCALE``) |
-    | rate_time_constant | 0.5 | velocity mode: s, time constant of the rate loop; zero action brakes with it |
+    | rate_scale | 0.25 | velocity mode: rad/s of the rate setpoint at abs(a) = 1, <= rate_limit (``task.RATE_SCALE``) |
+    | rate_time_constant | 0.5 | velocity mode: s, rate loop time constant, >= control_dt; zero action brakes with it |
 
     ``scenario="captures"`` needs a packaged case and takes no plan, no residual mode and no ``tumble_noise``.
     A given ``plan`` of another case, model or trajectory family is refused in every action mode (the torque mode

@@ -44,7 +44,7 @@ RATE_SCALE = 0.25
 RATE_TIME_CONSTANT = 0.5
 # v1: the return lost by an episode whose applied torques sit at the joints' physical limit throughout (the control
 # cost is mean((tau / L)^2) * this / n_steps): a tenth of the return of a success, and below the termination penalty
-# whatever the policy does, so ending an episode early never pays
+# whatever the policy does, so saving control cost never pays for ending an episode early
 CTRL_BUDGET_V1 = 0.1
 HELD_OUT_CAPTURE_SEED = 1000  # captures scenario: the capture seed of the held-out evaluation starts (training uses 0)
 ANALYTIC = "analytic"  # the integrator preset of the analytic closed-chain model (the batched env's physics)
@@ -358,6 +358,13 @@ class Task:
         for name, v in (("coast", coast), ("tumble_noise", tumble_noise), ("ctrl_cost_weight", ctrl_cost_weight),
                         ("termination_penalty", termination_penalty), ("range_margin", range_margin)):
             check_number(name, v, positive=False)
+        if rate_time_constant < control_dt * (1.0 - TIME_EPS):
+            raise ValueError(f"rate_time_constant ({rate_time_constant:g} s) must be at least control_dt ({control_dt:g} s): "
+                             "the velocity mode's torque is held over a control period, and a loop faster than that "
+                             "oscillates (diverges below control_dt / 2)")
+        if rate_scale > rate_limit:
+            raise ValueError(f"rate_scale ({rate_scale:g} rad/s) must be at most rate_limit ({rate_limit:g} rad/s): a "
+                             "setpoint beyond the rate bound ends the episode")
         if tumble_noise > TUMBLE_NOISE_MAX:
             raise ValueError(f"tumble_noise must be at most {TUMBLE_NOISE_MAX:g} (a spread of the start's own rates; beyond, "
                              f"the start is another tumble: envs.task.TUMBLE_NOISE_MAX), got {tumble_noise!r}")
@@ -474,7 +481,8 @@ class Task:
         telescoping (v0): f_prev - f_new (an episode's sum is f0 - f_end).
         log (v1): [log10 max(f_prev, g) - log10 max(f_new, g)] / log10(max(f0, 10 g) / g), g = SUCCESS_THRESHOLD:
         an episode's sum is the orders of magnitude of uniaxiality gained over those a success gains: 1 at success
-        (f_end <= 1e-4), about 0.5 at f_end = 1e-2 from f0 near 1, 0 for no change, negative for a worse spin.
+        (f_end <= 1e-4) from any f0 >= 1e-3 (from 1e-4 < f0 < 1e-3 it is log10(f0 / g) < 1, from f0 <= g 0), about
+        0.5 at f_end = 1e-2 from f0 near 1, 0 for no change, negative for a worse spin.
         """
         f_prev, f_new = np.asarray(f_prev, float), np.asarray(f_new, float)
         if self.reward == "telescoping":
@@ -573,6 +581,7 @@ def check_scenario(scenario, case: Case, *, action_mode: str, plan, tumble_noise
     if ACTION_MODE_TABLE[action_mode].needs_plan or plan is not None:
         raise ValueError("scenario='captures': every reset draws a new start, which has no plan: the residual mode "
                          "and plan= need scenario='case'")
+    check_number("tumble_noise", tumble_noise, positive=False)
     if tumble_noise:
         raise ValueError("scenario='captures' draws the start itself; tumble_noise applies to scenario='case'")
 

@@ -305,7 +305,7 @@ class DualArmDetumbleVectorEnv(VectorEnv):
         """Starting states of the envs idx, with the tumble noise drawn from each env's generator."""
         st, s, sel, n = self.state0, self.task.tumble_noise, self.case.selected, idx.size
         if self.scenario == "captures":  # a new capture of the case's family per env (envs.task.capture_start)
-            starts = [capture_start(self.model, self.case, self.capture_seed, self._rngs[i]) for i in idx]
+            starts = [capture_start(self.nominal_model, self.case, self.capture_seed, self._rngs[i]) for i in idx]
             rows = lambda name: np.array([getattr(x, name) for x in starts], float)  # noqa: E731
             return batched.BatchState(rows("base_pos"), rows("base_quat"), rows("theta"), rows("nu"))
         nu = np.tile(st.nu, (n, 1))

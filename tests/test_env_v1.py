@@ -61,7 +61,7 @@ def test_the_reference_in_velocity_mode_succeeds_on_case1_with_return_one():
     env = gym.make("DualArmDetumble-v1", integrator="analytic")
     ret, n, info = _run(env, ReferencePolicy(env))
     assert n == 600 and info["is_success"] and info["transverse_fraction"] < SUCCESS_THRESHOLD
-    assert ret == pytest.approx(1.0, abs=1e-3)  # the control cost is a thousandth here
+    assert ret == pytest.approx(1.0, abs=1e-3)  # the control cost is 1.2e-5 here (+0.9999879 measured)
 
 
 @pytest.mark.parametrize("scenario", ["case", "captures"])
@@ -150,6 +150,7 @@ def test_the_baselines_job_writes_its_tables_through_the_runner(tmp_path, monkey
 def test_the_compiled_velocity_torque_equals_the_numpy_one():
     """envs.task.velocity_torque: the batched numba blocks (mixed_selected_batch) against dynamics.condensed."""
     from envs.task import velocity_torque
+    pytest.importorskip("numba")
     from mjdetumble.analytic import batched
     from mjdetumble.model.cases import load_case
     from mjdetumble.model.params import load_model
@@ -161,6 +162,8 @@ def test_the_compiled_velocity_torque_equals_the_numpy_one():
     theta, nu = env._s.theta, env._s.nu
     a = rng.uniform(-1, 1, (12, 8))
     kw = dict(rate_scale=0.25, rate_time_constant=0.5)
+    if batched.backend() != "numba":  # (MJDETUMBLE_BATCHED=numpy): the comparison would be numpy with itself
+        pytest.skip("the numba backend is off")
     fast = velocity_torque(model, case.selected, theta, nu, a, **kw)
     previous = batched.backend()
     try:
@@ -200,3 +203,45 @@ def test_sb3_check_env_passes_for_v1(kwargs):
     """Stable-Baselines3's env checker, where the learning stack is installed (make rl)."""
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
     sb3_checker.check_env(gym.make("DualArmDetumble-v1", integrator="analytic", **kwargs).unwrapped, warn=True)
+
+
+def test_the_batched_env_matches_single_envs_through_autoresets_and_masked_resets():
+    """Three envs, captures and the log reward: env i is the single env seeded s + i, its next episodes included
+    (each env's generator continues: the next capture and the next f0 are the single env's), and a masked reset."""
+    n, s = 3, 11
+    kw = dict(action_mode="velocity", reward="log", scenario="captures")
+    singles = [DualArmDetumbleEnv(integrator="analytic", **kw) for _ in range(n)]
+    batch = DualArmDetumbleVectorEnv(n, **kw)
+    ob, _ = batch.reset(seed=s)
+    np.testing.assert_allclose(ob, np.array([e.reset(seed=s + i)[0] for i, e in enumerate(singles)]), rtol=1e-9, atol=1e-11)
+    rng = np.random.default_rng(0)
+    ended, resets = np.zeros(n, bool), 0
+    for _ in range(60):
+        a = rng.uniform(-1.0, 1.0, (n, 8)).astype(np.float32)  # full-scale random actions: episodes of 10-20 steps
+        ob, rb, tb, trb, _ = batch.step(a)
+        for i, e in enumerate(singles):
+            if ended[i]:  # the batched env reset env i on this step (next-step autoreset): reward 0
+                o, r, done = e.reset()[0], 0.0, False
+                resets += 1
+            else:
+                o, r, t, tr, _ = e.step(a[i])
+                done = t or tr
+            np.testing.assert_allclose(ob[i], o, rtol=1e-9, atol=1e-11)
+            assert rb[i] == pytest.approx(r, rel=1e-8, abs=1e-12) and bool(tb[i] or trb[i]) == done
+            ended[i] = done
+    assert resets >= 3  # every env went through at least one more episode
+    mask = np.array([False, True, False])
+    before = ob.copy()
+    ob2, _ = batch.reset(options={"reset_mask": mask})
+    np.testing.assert_allclose(ob2[1], singles[1].reset()[0], rtol=1e-9, atol=1e-11)
+    np.testing.assert_array_equal(ob2[[0, 2]], before[[0, 2]])
+    o, r, *_ = singles[1].step(np.zeros(8, np.float32))
+    ob3, rb3, *_ = batch.step(np.zeros((n, 8), np.float32))
+    assert rb3[1] == pytest.approx(r, rel=1e-8, abs=1e-12)  # f0 of the masked reset's episode is the single env's
+
+
+def test_the_rate_loop_cannot_be_faster_than_the_control_period():
+    with pytest.raises(ValueError, match=r"rate_time_constant \(0.01 s\) must be at least control_dt \(0.1 s\)"):
+        DualArmDetumbleEnv(integrator="analytic", rate_time_constant=0.01)
+    with pytest.raises(ValueError, match=r"rate_scale \(20 rad/s\) must be at most rate_limit \(10 rad/s\)"):
+        DualArmDetumbleVectorEnv(1, rate_scale=20.0)

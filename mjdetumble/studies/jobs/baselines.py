@@ -60,11 +60,10 @@ def _parse(ap, argv):
 def plan_start(task: tuple) -> dict:
     """Plan held-out capture j (a runner task): {"j", "plan" (Plan.to_json or None), "message", "wall_s"}."""
     j, budget = task
-    from mjdetumble.model.captures import capture_case, draw_one
     from mjdetumble.model.params import load_model
     from mjdetumble.planning.capture import CaptureOptions, plan_capture
 
-    case = capture_case(draw_one(B.HELD_OUT_CAPTURE_SEED, "case1", j))
+    case = B.held_out_capture(j)  # the start the env draws for capture_index j
     res = plan_capture(load_model(), case, seed=0, options=CaptureOptions(budget_s=budget))
     return {"j": j, "plan": res.plan.to_json() if res.success else None, "message": res.message, "wall_s": res.wall_s}
 
@@ -95,8 +94,12 @@ def run(**options) -> int:
         print(f"{'interrupted (Ctrl-C)' if isinstance(exc, KeyboardInterrupt) else 'terminated (SIGTERM)'}: nothing "
               f"written{kept}", file=sys.stderr)
         return exits.INTERRUPTED if isinstance(exc, KeyboardInterrupt) else exits.TERMINATED
+    except Exception as exc:  # noqa: BLE001 - a task that failed (a worker lost, an episode that raised): one line
+        kept = f"; {len(journal.records)} finished tasks kept for --resume in {journal.path}" if journal.records else ""
+        print(f"error: a baseline task failed, nothing written: {type(exc).__name__}: {exc}{kept}", file=sys.stderr)
+        return exits.FAILED
     summary = B.summarize(records)
-    tables = B.markdown(summary, captures_planned=len(plans), captures=o.captures)
+    tables = B.markdown(summary, captures_planned=len(plans), captures=o.captures, planned_asked=o.plan_captures)
     doc = {"format": B.FORMAT, "env": B.ENV_ID_V1, "tiers": B.TIERS, "policies": list(B.POLICIES),
            "captures": o.captures, "integrator": o.integrator, "captures_planned": len(plans),
            "runner": runner.description, "wall_s": time.perf_counter() - t0, "load_average": list(os.getloadavg()),

@@ -49,6 +49,20 @@ class Episode:
     plan_json: dict | None = None  # captures tier, reference: the planned start's plan (``Plan.to_json``) and case
 
 
+def held_out_capture(j: int):
+    """Held-out start j as a Case.
+
+    The capture the env draws for ``reset(options={"capture_index": j})`` with ``capture_seed=HELD_OUT_CAPTURE_SEED``
+    (the same ``accept``: a draw with a singular closure is drawn again).
+    """
+    from mjdetumble.analytic.initial import initial_state
+    from mjdetumble.model.captures import capture_case, draw_one
+    from mjdetumble.model.params import load_model
+
+    model = load_model()
+    return capture_case(draw_one(HELD_OUT_CAPTURE_SEED, "case1", j, accept=lambda c: initial_state(model, c)))
+
+
 def _pd(env) -> Callable:
     base = env.unwrapped
     task, sel = base.task, base.case.selected
@@ -90,11 +104,10 @@ def run_episode(ep: Episode) -> dict:
     reset_options = None
     if ep.tier == "captures":
         if ep.plan_json is not None:  # the planned held-out start, as a case of its own with its plan
-            from mjdetumble.model.captures import capture_case, draw_one
             from mjdetumble.planning.plan_file import _plan_from_json
             from mjdetumble.planning.plan_schema import check_plan_data
 
-            cap = capture_case(draw_one(HELD_OUT_CAPTURE_SEED, "case1", ep.j))
+            cap = held_out_capture(ep.j)
             opts = {"case": cap, "plan": _plan_from_json(check_plan_data(ep.plan_json, where=cap.name))}
         else:
             reset_options = {"capture_index": ep.j}
@@ -150,7 +163,7 @@ def summarize(records: list[dict]) -> dict:
     return out
 
 
-def markdown(summary: dict, *, captures_planned: int, captures: int) -> str:
+def markdown(summary: dict, *, captures_planned: int, captures: int, planned_asked: bool = False) -> str:
     """The tables (one per tier) of docs/learning.md."""
     lines = []
     for tier, rows in summary.items():
@@ -161,8 +174,9 @@ def markdown(summary: dict, *, captures_planned: int, captures: int) -> str:
                          f"{100 * s['success_rate']:.0f} % | {s['final_transverse_fraction_median']:.2e} | "
                          f"{s['steps_mean']:.0f} | {s['terminated']} |")
         if tier == "captures" and "reference" not in rows:
-            lines.append("| reference | - | not run (each held-out start needs its own plan: `--plan-captures`) "
-                         "| | | | |")
+            why = (f"0 of {captures} held-out starts planned" if captures_planned == 0 and planned_asked else
+                   "not run (each held-out start needs its own plan: `--plan-captures`)")
+            lines.append(f"| reference | - | {why} | | | | |")
         elif tier == "captures":
             lines.append(f"| (reference planned) | {captures_planned} of {captures} starts | | | | | |")
         lines.append("")
