@@ -29,6 +29,7 @@ from envs.task import (
     WELD_POS_LIMIT,
     WELD_ROT_LIMIT,
     Task,
+    capture_range_rad,
     capture_start,
     check_capture_seed,
     check_options,
@@ -222,7 +223,9 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
     3. ``weld``: a weld position residual above ``weld_pos_limit`` or rotation residual above
        ``weld_rot_limit``.
     4. ``joint_range:<joints>``: a selected joint outside its case range widened by ``range_margin``
-       (initial angle +- (range + range_margin)), or a remaining joint (no case range) outside its
+       (initial angle +- (range + range_margin); the range is the widest a plan of the case may use,
+       ``Case.widest_range_rad``: ``range_deg`` for the packaged cases, ``max_range_deg`` if a case gives one, and
+       85 deg for the captures scenario's auto-start captures), or a remaining joint (no case range) outside its
        initial angle +- ``remaining_range``.
     5. ``joint_rate:<joints>``: a joint rate above ``rate_limit`` in magnitude.
 
@@ -317,7 +320,9 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
     * v1 (issue 28, ``gymnasium.make("DualArmDetumble-v1")``): the same class with ``reward="log"``,
       ``action_mode="velocity"`` and ``ctrl_cost_weight=0.1`` (``envs.V1_DEFAULTS``); v0's defaults and numbers are
       unchanged. New keywords, also under v0: ``reward``, ``scenario`` (``"captures"``), ``capture_seed``,
-      ``rate_scale``, ``rate_time_constant``, and the reset option ``capture_index``.
+      ``rate_scale``, ``rate_time_constant``, and the reset option ``capture_index``. The selected joints' bound is the
+      case's widest range (``Case.widest_range_rad``): the packaged cases' is their ``range_deg``, so v0's numbers
+      stand; a case file with ``max_range_deg`` or an auto start now bounds at that range, as its plans may move.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
@@ -366,7 +371,8 @@ class DualArmDetumbleEnv(PlantMujocoEnv, utils.EzPickle):
         self.scenario, self.capture_seed = scenario, check_capture_seed(capture_seed)
         self.analytic_model = load_model()
         self.state0: InitialState = initial_state(self.analytic_model, self.case)
-        self.task = Task.build(self.case, self.state0, **options)
+        self.task = Task.build(self.case, self.state0, **options,
+                               range_rad=capture_range_rad(self.case) if scenario == "captures" else None)
         self.action_mode, self.integrator = action_mode, integrator
         self._set_task_attributes(options)
         self._set_plan(plan, hold)

@@ -25,7 +25,7 @@ from gymnasium import spaces
 
 from mjdetumble.analytic.initial import InitialState
 from mjdetumble.control.computed_torque import HOLD_MODES
-from mjdetumble.model.cases import Case, load_case
+from mjdetumble.model.cases import AUTO, Case, load_case
 from mjdetumble.model.params import JOINT_NAMES, N_JOINTS
 from mjdetumble.planning.plan_file import Plan, PlanError
 from mjdetumble.util.timing import TIME_EPS, whole_steps
@@ -343,7 +343,7 @@ class Task:
     def build(cls, case: Case, state0: InitialState, *, torque_limit, control_dt, coast, tumble_noise, ctrl_cost_weight,
               termination_penalty, range_margin, remaining_range, rate_limit, weld_pos_limit, weld_rot_limit,
               reward: str = "telescoping", rate_scale: float = RATE_SCALE,
-              rate_time_constant: float = RATE_TIME_CONSTANT) -> Task:
+              rate_time_constant: float = RATE_TIME_CONSTANT, range_rad: float | None = None) -> Task:
         """Check the options and derive the bounds and the episode length.
 
         Raises:
@@ -381,7 +381,9 @@ class Task:
         total = case.duration + float(coast)
         n_steps = whole_steps(total, float(control_dt), "case duration + coast", step_name="control period")
         sel, rest, th0 = case.selected, case.remaining, state0.theta
-        half = case.range_rad + float(range_margin)
+        # the selected joints' bound: the widest half-range a plan of the case may use (range_deg, or max_range_deg, or
+        # the auto start's: Case.widest_range_rad; the packaged cases' is their range_deg), or the given one
+        half = (case.widest_range_rad if range_rad is None else float(range_rad)) + float(range_margin)
         lo, hi = np.empty(N_JOINTS), np.empty(N_JOINTS)
         lo[sel], hi[sel] = th0[sel] - half, th0[sel] + half
         lo[rest], hi[rest] = th0[rest] - float(remaining_range), th0[rest] + float(remaining_range)
@@ -586,6 +588,15 @@ def check_scenario(scenario, case: Case, *, action_mode: str, plan, tumble_noise
         raise ValueError("scenario='captures' draws the start itself; tumble_noise applies to scenario='case'")
 
 
+def capture_range_rad(case: Case) -> float:
+    """The widest half-range, rad, of the captures of ``case``'s family (the captures scenario's joint bound).
+
+    A capture is the case with an ``auto`` start (``model.captures``), so ``max_range_deg`` if the case gives one,
+    else the auto start's 85 deg.
+    """
+    return dataclasses.replace(case, trajectory={**case.trajectory, "start": AUTO}).widest_range_rad
+
+
 def check_capture_seed(capture_seed) -> int:
     """The captures scenario's capture seed: an integer >= 0 (0: the training starts; ``HELD_OUT_CAPTURE_SEED``)."""
     if isinstance(capture_seed, bool) or not isinstance(capture_seed, numbers.Integral) or capture_seed < 0:
@@ -680,4 +691,5 @@ __all__ = [
     "check_render_mode", "check_substep", "env_plan", "has_display", "memory_budget", "ENV_ID_V1", "REWARDS", "SCENARIOS",
     "RATE_SCALE", "RATE_TIME_CONSTANT", "CTRL_BUDGET_V1", "HELD_OUT_CAPTURE_SEED", "check_scenario", "capture_start",
     "velocity_torque", "check_capture_seed", "reset_capture_index", "ActionMode", "ACTION_MODE_TABLE", "env_id",
+    "capture_range_rad",
 ]

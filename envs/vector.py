@@ -28,6 +28,7 @@ from envs.task import (
     WELD_POS_LIMIT,
     WELD_ROT_LIMIT,
     Task,
+    capture_range_rad,
     capture_start,
     check_capture_seed,
     check_num_envs,
@@ -180,7 +181,8 @@ class DualArmDetumbleVectorEnv(VectorEnv):
                                termination_penalty=termination_penalty, range_margin=range_margin,
                                remaining_range=remaining_range, rate_limit=rate_limit, weld_pos_limit=weld_pos_limit,
                                weld_rot_limit=weld_rot_limit, reward=reward, rate_scale=rate_scale,
-                               rate_time_constant=rate_time_constant)
+                               rate_time_constant=rate_time_constant,
+                               range_rad=capture_range_rad(self.case) if scenario == "captures" else None)
         self.action_mode = action_mode
         self.control_dt, self.episode_time = self.task.control_dt, self.task.episode_time
         self.substep = check_substep(substep, self.control_dt, default=batched.SUBSTEP)

@@ -245,3 +245,15 @@ def test_the_rate_loop_cannot_be_faster_than_the_control_period():
         DualArmDetumbleEnv(integrator="analytic", rate_time_constant=0.01)
     with pytest.raises(ValueError, match=r"rate_scale \(20 rad/s\) must be at most rate_limit \(10 rad/s\)"):
         DualArmDetumbleVectorEnv(1, rate_scale=20.0)
+
+
+def test_the_captures_bound_the_selected_joints_at_the_range_their_plans_may_use():
+    """A capture's plan may move its joints up to 85 deg (the auto start's widest range): so does the env's bound."""
+    import math
+
+    sel = DualArmDetumbleEnv(integrator="analytic").case.selected
+    for env in (DualArmDetumbleEnv(integrator="analytic", scenario="captures"), DualArmDetumbleVectorEnv(1, scenario="captures")):
+        half = (env.task.hi - env.task.lo)[sel] / 2
+        np.testing.assert_allclose(half, math.radians(85.0) + 0.01, rtol=1e-12)
+    case1 = DualArmDetumbleEnv(integrator="analytic").task
+    np.testing.assert_allclose(((case1.hi - case1.lo) / 2)[sel], math.radians(15.0) + 0.01, rtol=1e-12)  # v0's
