@@ -22,6 +22,17 @@ ROOT = Path(__file__).resolve().parents[1]
 _QUICK = dict(case="1", error=[0.01, 0.03], trials=2, until=0.5, workers=1, no_bound=True, quiet=True)
 
 
+def _interrupted_at(call: int, real, calls: dict):
+    """``real`` wrapped to raise KeyboardInterrupt (Ctrl-C) on its ``call``-th call, counting calls in calls["n"]."""
+    def wrapped(arg):
+        calls["n"] += 1
+        if calls["n"] == call:
+            raise KeyboardInterrupt
+        return real(arg)
+
+    return wrapped
+
+
 def _trial_data(out: Path) -> tuple[str, str, dict]:
     res = json.loads((out / "robustness.json").read_text())
     with np.load(out / "histories.npz") as h:
@@ -33,15 +44,7 @@ def test_an_interrupted_sweep_resumes_bit_identical(tmp_path, monkeypatch, capsy
     whole = tmp_path / "whole"
     assert robustness_job.run(**_QUICK, out=whole) == exits.DONE
     calls = {"n": 0}
-    real = trial_module._track
-
-    def interrupted_at_third(setup):
-        calls["n"] += 1
-        if calls["n"] == 3:
-            raise KeyboardInterrupt
-        return real(setup)
-
-    monkeypatch.setattr(trial_module, "_track", interrupted_at_third)
+    monkeypatch.setattr(trial_module, "_track", _interrupted_at(3, trial_module._track, calls))
     out = tmp_path / "resumed"
     assert robustness_job.run(**_QUICK, out=out) == exits.INTERRUPTED
     err = capsys.readouterr().err
@@ -199,15 +202,8 @@ def test_an_interrupted_capture_suite_resumes(tmp_path, monkeypatch, capsys):
     quick = dict(seed=0, n=2, cases=("case2",), workers=1, quiet=True)
     whole = tmp_path / "whole"
     assert plan_suite.run(**quick, out=whole) == exits.DONE
-    real, calls = capture_suite.plan_trial, {"n": 0}
-
-    def interrupted_at_second(spec):
-        calls["n"] += 1
-        if calls["n"] == 2:
-            raise KeyboardInterrupt
-        return real(spec)
-
-    monkeypatch.setattr(capture_suite, "plan_trial", interrupted_at_second)
+    calls = {"n": 0}
+    monkeypatch.setattr(capture_suite, "plan_trial", _interrupted_at(2, capture_suite.plan_trial, calls))
     out = tmp_path / "resumed"
     assert plan_suite.run(**quick, out=out) == exits.INTERRUPTED
     assert "1 planned captures kept for --resume" in capsys.readouterr().err and not out.exists()

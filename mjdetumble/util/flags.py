@@ -105,14 +105,27 @@ def video_file(text: str) -> Path:
     return path
 
 
+def _not_a_file(text: str) -> str | None:
+    """Why ``text`` names no regular file ("an empty path", "<path> does not exist", ...), or None.
+
+    The one rule of ``input_file`` (a flag) and ``read_text`` (a loader).
+    """
+    if not text.strip():
+        return "an empty path"
+    path = Path(text)
+    if path.is_file():
+        return None
+    if not path.exists():
+        return f"{path} does not exist"
+    return f"{path} is a folder, not a file" if path.is_dir() else f"{path} is not a regular file (a device, pipe or socket)"
+
+
 def input_file(text: str) -> Path:
     """An argparse type: an existing, readable file."""
     path = Path(text)
-    if not text.strip():
-        raise argparse.ArgumentTypeError("an empty path")
-    if not path.is_file():
-        raise argparse.ArgumentTypeError(f"{path} does not exist" if not path.exists() else f"{path} is a folder, not a file"
-                                         if path.is_dir() else f"{path} is not a regular file (a device, pipe or socket)")
+    why = _not_a_file(text)
+    if why:
+        raise argparse.ArgumentTypeError(why)
     if not os.access(path, os.R_OK):
         raise argparse.ArgumentTypeError(f"{path} is not readable")
     return path
@@ -139,15 +152,10 @@ def read_text(path, what: str = "file", *, max_bytes: int | None = MAX_INPUT_BYT
             I/O error such as /proc/self/mem's).
     """
     text = str(path)
-    if not text.strip():
-        raise UnreadableFile(f"{what}: an empty path")
+    why = _not_a_file(text)
+    if why:
+        raise UnreadableFile(f"{what}: {why}" if not text.strip() else f"{what} {why}")
     p = Path(text)
-    if not p.exists():
-        raise UnreadableFile(f"{what} {p} does not exist")
-    if p.is_dir():
-        raise UnreadableFile(f"{what} {p} is a folder, not a file")
-    if not p.is_file():
-        raise UnreadableFile(f"{what} {p} is not a regular file (a device, pipe or socket)")
     try:
         size = p.stat().st_size
         if max_bytes is not None and size > max_bytes:

@@ -84,6 +84,10 @@ class Journal:
         atomic_write_json(self.path / f"{key}.json", record)
         self.records[key] = record
 
+    def kept(self, what: str = "finished trials") -> str:
+        """"; N <what> kept for --resume in <path>" for an interrupt's message ("" when it holds nothing)."""
+        return f"; {len(self.records)} {what} kept for --resume in {self.path}" if self.records else ""
+
     def remove(self) -> None:
         """The run is complete: drop the journal."""
         shutil.rmtree(self.path, ignore_errors=True)

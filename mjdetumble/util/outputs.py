@@ -295,6 +295,17 @@ def _on_sigterm(signum, frame):
     raise Terminated()
 
 
+def interrupted(exc: BaseException, note: str = "") -> int:
+    """A run ended by Ctrl-C or SIGTERM (``exc``): its one line and exit code (130 / 143).
+
+    For a job that catches the interrupt to say what it kept (``note``: ``Journal.kept``): "interrupted (Ctrl-C):
+    nothing written<note>".
+    """
+    what = "interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) else "terminated (SIGTERM)"
+    print(f"{what}: nothing written{note}", file=sys.stderr)
+    return exits.INTERRUPTED if isinstance(exc, KeyboardInterrupt) else exits.TERMINATED
+
+
 def run_main(main: Callable[[], int | None], *, name: str | None = None) -> int:
     """Run a script's ``main``; Ctrl-C and SIGTERM end it with one line and status 130 / 143.
 

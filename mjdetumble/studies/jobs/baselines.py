@@ -15,7 +15,7 @@ from mjdetumble.studies.robustness.runner import Runner, environment
 from mjdetumble.util import exits
 from mjdetumble.util import options as opt
 from mjdetumble.util.journal import Journal, JournalError, journal_path
-from mjdetumble.util.outputs import OutputFolder, Terminated
+from mjdetumble.util.outputs import OutputFolder, Terminated, interrupted
 
 RESULT, TABLES = "baselines.json", "baselines.md"
 CAPTURES_MAX = 1000  # [choice] held-out starts: at 3-8 s an episode and 3 policies, a thousand are about 5 hours
@@ -90,13 +90,10 @@ def run(**options) -> int:
             eps = B.episodes(captures=o.captures, integrator=o.integrator, capture_plans=plans)
             records = _run(runner, eps, journal, say)
     except (KeyboardInterrupt, Terminated) as exc:
-        kept = f"; {len(journal.records)} finished tasks kept for --resume in {journal.path}" if journal.records else ""
-        print(f"{'interrupted (Ctrl-C)' if isinstance(exc, KeyboardInterrupt) else 'terminated (SIGTERM)'}: nothing "
-              f"written{kept}", file=sys.stderr)
-        return exits.INTERRUPTED if isinstance(exc, KeyboardInterrupt) else exits.TERMINATED
+        return interrupted(exc, journal.kept("finished tasks"))
     except Exception as exc:  # noqa: BLE001 - a task that failed (a worker lost, an episode that raised): one line
-        kept = f"; {len(journal.records)} finished tasks kept for --resume in {journal.path}" if journal.records else ""
-        print(f"error: a baseline task failed, nothing written: {type(exc).__name__}: {exc}{kept}", file=sys.stderr)
+        print(f"error: a baseline task failed, nothing written: {type(exc).__name__}: {exc}{journal.kept('finished tasks')}",
+              file=sys.stderr)
         return exits.FAILED
     summary = B.summarize(records)
     tables = B.markdown(summary, captures_planned=len(plans), captures=o.captures, planned_asked=o.plan_captures)

@@ -17,11 +17,10 @@ from mjdetumble.studies.jobs.plan import CaptureFlags
 from mjdetumble.studies.jobs.run_checks import InputError
 from mjdetumble.studies.robustness.draws import RobustnessError
 from mjdetumble.studies.robustness.runner import Runner, environment
-from mjdetumble.util import exits
 from mjdetumble.util import options as opt
 from mjdetumble.util.atomic import atomic_write_json
 from mjdetumble.util.journal import Journal, journal_path
-from mjdetumble.util.outputs import OutputFolder, Terminated
+from mjdetumble.util.outputs import OutputFolder, Terminated, interrupted
 
 RESULT = "suite.json"
 _FILES = (RESULT, "suite.png", "captures/", "plans/", "track/")  # what a suite writes into its folder
@@ -107,10 +106,7 @@ def run(**options) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, Terminated) as exc:
-        kept = f"; {len(journal.records)} planned captures kept for --resume in {journal.path}" if journal.records else ""
-        what = "interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) else "terminated (SIGTERM)"
-        print(f"{what}: nothing written{kept}", file=sys.stderr)
-        return exits.INTERRUPTED if isinstance(exc, KeyboardInterrupt) else exits.TERMINATED
+        return interrupted(exc, journal.kept("planned captures"))
     s = res.summary
     share = s["planned_share_of_holdable"]
     echo(f"planned {s['planned']} of {s['holdable']} holdable captures ({'-' if share is None else f'{100 * share:.0f} %'}); "

@@ -30,12 +30,11 @@ from mjdetumble.studies.jobs.run_checks import (
 from mjdetumble.studies.jobs.track import CoastFlags
 from mjdetumble.studies.replan.flags import ClosedLoopFlags
 from mjdetumble.studies.robustness.report import check_result
-from mjdetumble.util import exits
 from mjdetumble.util import options as opt
 from mjdetumble.util.atomic import atomic_savez
 from mjdetumble.util.flags import read_text
 from mjdetumble.util.journal import journal_path
-from mjdetumble.util.outputs import OutputFolder, Terminated
+from mjdetumble.util.outputs import OutputFolder, Terminated, interrupted
 
 TRIALS_MAX = 10_000  # [choice] two levels of 10,000 trials at about 15 s each: two days on two cores
 _HISTORIES = "histories.npz"
@@ -151,10 +150,7 @@ def run(**options) -> int:
         return 2
     except (KeyboardInterrupt, Terminated) as exc:
         bars.close()
-        kept = f"; {len(journal.records)} finished trials kept for --resume in {journal.path}" if journal.records else ""
-        what = "interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) else "terminated (SIGTERM)"
-        print(f"{what}: nothing written{kept}", file=sys.stderr)
-        return exits.INTERRUPTED if isinstance(exc, KeyboardInterrupt) else exits.TERMINATED
+        return interrupted(exc, journal.kept("finished trials"))
     finally:
         bars.close()
     _write(job, sw, out_dir, json_path, t_end=t_end, t0=t0, journal=journal)
