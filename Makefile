@@ -26,7 +26,7 @@ $(STAMP): pyproject.toml $(LOCK)
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --require-hashes --no-deps -r $(LOCK)
 	$(BIN)/pip install --quiet --no-deps -e .
-	$(BIN)/python -c "from mjdetumble.analytic import batched_numba; batched_numba.warm_up()"  # numba compiles the tracker's kernel once
+	$(BIN)/python -c "from mjdetumble.analytic import rollout_numba; rollout_numba.warm_up()"  # numba compiles the tracker's, env's and planner's kernels once
 	touch $(STAMP)
 
 setup: $(STAMP)

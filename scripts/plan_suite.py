@@ -14,7 +14,7 @@ Writes (the folder is replaced whole):
     <out>/track/<capture>/    the tracked runs' metrics and figures
 
 Examples:
-    python scripts/plan_suite.py --seed 0 --n 48 --track 8      # about 10-20 min on 2 cores
+    python scripts/plan_suite.py --seed 0 --n 48 --track 8      # about 2 min on 2 cores
     python scripts/plan_suite.py --seed 1 --n 4 --workers 1     # a quick look
 """
 

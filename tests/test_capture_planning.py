@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 
 import numpy as np
 import pytest
@@ -102,7 +103,7 @@ def capture1():
 
 
 def test_the_failure_categories(model, capture1):
-    quick = dict(max_iter=8, restarts=1, wide_restarts=0, final_wide_restarts=0, final_global_restarts=0)
+    quick = dict(max_iter=8, restarts=1, wide_restarts=0, final_wide_restarts=0, final_global_restarts=0, persist_s=0.0)
     # the widest range the case allows is its own 15 deg: Case 1's capture 0 needs more (it plans at 60 deg)
     narrow = dataclasses.replace(capture1, max_range_rad=capture1.range_rad)
     out = CP.plan_capture(model, narrow, options=CP.CaptureOptions(**quick))
@@ -232,7 +233,8 @@ def test_a_plan_through_ill_conditioned_configurations_is_refused(model):
     """Capture 6 of Case 1 (seed 0) plans at 15 deg staying above 0.1; asked for more, the search refuses the plan."""
     case = capture_case(draw_one(0, "case1", 6))
     case = dataclasses.replace(case, max_range_rad=case.range_rad)
-    quick = dict(max_iter=20, restarts=1, wide_restarts=0, final_wide_restarts=0, final_global_restarts=0, more_brakes=0)
+    quick = dict(max_iter=20, restarts=1, wide_restarts=0, final_wide_restarts=0, final_global_restarts=0, more_brakes=0,
+                 persist_s=0.0, recondition=0.0)
     out = CP.plan_capture(model, case, options=CP.CaptureOptions(**quick))
     assert out.success and CP.plan_conditioning(PlanProblem.for_plan(model, case, out.plan), out.plan.x) > 0.1
     strict = CP.plan_capture(model, case, options=CP.CaptureOptions(min_sigma_ratio=0.5, **quick))
@@ -240,11 +242,84 @@ def test_a_plan_through_ill_conditioned_configurations_is_refused(model):
     assert strict.attempts[0].status.startswith("ill-conditioned")
 
 
+def test_the_last_resort_retries_the_closest_points_with_other_seeds_within_its_time(model, capture1):
+    """Every block failed (the range capped at 15 deg): the closest points get new wide starts, for persist_s."""
+    quick = dict(max_iter=8, restarts=1, wide_restarts=0, final_wide_restarts=1, final_global_restarts=0, more_brakes=0)
+    narrow = dataclasses.replace(capture1, max_range_rad=capture1.range_rad)
+    blocks = CP.plan_capture(model, narrow, options=CP.CaptureOptions(persist_s=0.0, **quick))
+    more = CP.plan_capture(model, narrow, options=CP.CaptureOptions(persist_s=1.0, persist_points=1, **quick))
+    assert blocks.category == more.category == CP.UNREACHABLE
+    extra = more.attempts[len(blocks.attempts):]
+    assert [dataclasses.replace(a, wall_s=0) for a in more.attempts[: len(blocks.attempts)]] == [
+        dataclasses.replace(a, wall_s=0) for a in blocks.attempts]  # the blocks unchanged
+    best = min(blocks.attempts, key=lambda a: a.cost)
+    assert extra and all((a.range_deg, a.start, a.start_term_s) == (best.range_deg, best.start, best.start_term_s)
+                         for a in extra)
+    assert sum(a.wall_s for a in extra) < 1.0 + max(a.wall_s for a in extra) + 0.5  # stops at its time (one attempt over)
+
+
+def test_the_last_resort_draws_new_seeds_and_keeps_the_blocks_category(model, capture1, monkeypatch):
+    """Round k plans with seed + k * PERSIST_SEED_STEP; a last resort cut by the budget leaves the blocks' category."""
+    seeds = []
+    real = CP._attempt
+
+    def attempt(problem, *, seed, **kw):
+        seeds.append(seed)
+        return real(problem, seed=seed, **kw)
+
+    monkeypatch.setattr(CP, "_attempt", attempt)
+    quick = dict(max_iter=8, restarts=1, wide_restarts=0, final_wide_restarts=1, final_global_restarts=0, more_brakes=0)
+    narrow = dataclasses.replace(capture1, max_range_rad=capture1.range_rad)
+    out = CP.plan_capture(model, narrow, seed=5, options=CP.CaptureOptions(persist_s=60.0, persist_points=2, budget_s=4.0,
+                                                                          **quick))
+    assert out.category == CP.UNREACHABLE  # not "time budget": the blocks had ended, the last resort is extra
+    extra = [s for s in seeds if s != 5]
+    assert extra[:2] == [5 + CP.PERSIST_SEED_STEP] * min(2, len(extra))  # round 1: its points, one seed
+    assert sorted(set(extra)) == [5 + CP.PERSIST_SEED_STEP * k for k in range(1, len(set(extra)) + 1)]
+    with pytest.raises(ValueError, match="persist_points"):
+        CP.CaptureOptions(persist_points=0).validate()
+    with pytest.raises(ValueError, match="recondition"):
+        CP.CaptureOptions(recondition=0.5).validate()
+
+
+def test_a_last_resort_plan_that_ends_after_its_time_is_kept(model, capture1, monkeypatch):
+    """Every block made to miss; the last resort's attempt finds the plan but ends past persist_s: it is the result."""
+    real = CP._attempt
+
+    def attempt(problem, *, seed, deadline, **kw):
+        if seed < CP.PERSIST_SEED_STEP:
+            return dataclasses.replace(real(problem, seed=seed, deadline=deadline, **kw), cost=0.3)  # close, and a miss
+        p = real(problem, seed=seed, deadline=math.inf, **kw)
+        time.sleep(max(0.0, deadline - time.perf_counter()) + 0.1)  # ends past the last resort's time
+        return p
+
+    monkeypatch.setattr(CP, "_attempt", attempt)
+    opts = CP.CaptureOptions(max_iter=40, wide_restarts=0, final_wide_restarts=3, final_global_restarts=0, more_brakes=0,
+                             persist_s=0.2, persist_points=3)
+    out = CP.plan_capture(model, capture1, options=opts)
+    assert out.success, out.message
+
+
+def test_an_ill_conditioned_plan_is_reconditioned(model):
+    """Capture 20 of Case 2 (seed 0): the search reaches the goal only through sigma ratio < 0.01 (2e-3 at best);
+    the conditioning hinge (PlanProblem.conditioning_target) steers one of those plans above it."""
+    case = capture_case(draw_one(0, "case2", 20))
+    out = CP.plan_capture(model, case, options=CP.CaptureOptions(persist_s=0.0))
+    assert out.success, out.message
+    statuses = [a.status for a in out.attempts]
+    assert any(s.startswith("ill-conditioned") for s in statuses) and statuses[-1].startswith("reconditioned")
+    pr = PlanProblem.for_plan(model, case, out.plan)
+    assert CP.plan_conditioning(pr, out.plan.x) >= CP.CaptureOptions().min_sigma_ratio
+    assert out.plan.cost < 1e-8 and out.plan.peak_torque_nm <= 250
+    off = CP.plan_capture(model, case, options=CP.CaptureOptions(persist_s=0.0, recondition=0.0))
+    assert not off.success and "ill-conditioned" in off.message  # without it: refused (the suite's seed-0 miss)
+
+
 @pytest.mark.slow  # a whole two-block search: 28 s (the default suite stays under 10 min on 2 cores)
 def test_the_gentle_starts_of_every_range_run_before_any_wide_start(model, capture1):
     """The two passes of a block: each point's gentle starts first, then the wide starts; rollouts counted once each."""
     few = dict(max_iter=2, restarts=1, wide_restarts=1, final_wide_restarts=1, final_global_restarts=0, more_brakes=0,
-               widen_above=10.0, skip_below=0.0)  # (every gentle start "comes close": each point gets its wide stage)
+               widen_above=10.0, skip_below=0.0, persist_s=0.0)  # (every gentle start "comes close": each gets its wide stage)
     narrow = dataclasses.replace(capture1, max_range_rad=math.radians(30))  # the ladder 15, 30 deg
     out = CP.plan_capture(model, narrow, options=CP.CaptureOptions(**few))
     points = [(a.range_deg, a.start) for a in out.attempts]

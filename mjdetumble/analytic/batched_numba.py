@@ -325,7 +325,7 @@ def _advance_serial(Y, tau, n, h, free, fixed, c, reports):
 
 
 @nb.njit(**_JIT)
-def _locked_inertia_momentum(nu, mass, inertia, parent, joint_of, R, p, o, k):
+def locked_inertia_momentum(nu, mass, inertia, parent, joint_of, R, p, o, k):
     """Locked inertia about the system CM (3, 3) and angular momentum about it (3,), base frame, from the frames."""
     w, v = np.zeros((N_BODIES, 3)), np.zeros((N_BODIES, 3))
     tmp, d, e = np.empty(3), np.empty(3), np.empty(3)
@@ -385,7 +385,7 @@ def _measure_one(y, c, out):
     C.residual(R, gR, g, e, r)
     out[2] = max(abs(r[0]), abs(r[1]), abs(r[2]))
     out[3] = max(abs(r[3]), abs(r[4]), abs(r[5]))
-    Il, L = _locked_inertia_momentum(nu, mass, inertia, parent, joint_of, R, p, o, k)
+    Il, L = locked_inertia_momentum(nu, mass, inertia, parent, joint_of, R, p, o, k)
     p1 = np.empty(3)
     C.top_eigvec3(Il, p1)
     wb = nu[3:6]

@@ -114,32 +114,56 @@ def jacobian(k, o, g, e, G):
 
 
 @nb.njit(**JIT)
-def lu_solve(A, b):
-    """Solve A x = b in place (partial pivoting); x in b. Returns False for a singular matrix."""
+def lu_factor(A, piv):
+    """LU of A in place with partial pivoting (rows swapped in piv); False for a singular matrix."""
     n = A.shape[0]
     for c in range(n):
-        piv, best = c, abs(A[c, c])
+        pr, best = c, abs(A[c, c])
         for r in range(c + 1, n):
             if abs(A[r, c]) > best:
-                piv, best = r, abs(A[r, c])
+                pr, best = r, abs(A[r, c])
         if best == 0.0 or not np.isfinite(best):
             return False
-        if piv != c:
+        piv[c] = pr
+        if pr != c:
             for j in range(n):
-                A[c, j], A[piv, j] = A[piv, j], A[c, j]
-            b[c], b[piv] = b[piv], b[c]
+                A[c, j], A[pr, j] = A[pr, j], A[c, j]
         inv = 1.0 / A[c, c]
         for r in range(c + 1, n):
-            f = A[r, c] * inv
+            A[r, c] *= inv
+            f = A[r, c]
             if f != 0.0:
                 for j in range(c + 1, n):
                     A[r, j] -= f * A[c, j]
-                b[r] -= f * b[c]
+    return True
+
+
+@nb.njit(**JIT)
+def lu_apply(A, piv, b):
+    """Solve A x = b with the factor of ``lu_factor`` (x in b, in place)."""
+    n = A.shape[0]
+    for c in range(n):
+        if piv[c] != c:
+            b[c], b[piv[c]] = b[piv[c]], b[c]
+    for r in range(n):
+        acc = b[r]
+        for j in range(r):
+            acc -= A[r, j] * b[j]
+        b[r] = acc
     for r in range(n - 1, -1, -1):
         acc = b[r]
         for j in range(r + 1, n):
             acc -= A[r, j] * b[j]
         b[r] = acc / A[r, r]
+
+
+@nb.njit(**JIT)
+def lu_solve(A, b):
+    """Solve A x = b in place (partial pivoting; A overwritten by its factor); x in b. Returns False for a singular matrix."""
+    piv = np.empty(A.shape[0], np.int64)
+    if not lu_factor(A, piv):
+        return False
+    lu_apply(A, piv, b)
     return True
 
 
@@ -241,4 +265,5 @@ def top_eigvec3(S, out):
         out[i] = V[i, best]
 
 
-__all__ = ["JIT", "top_eigvec3", "cross", "forward", "jacobian", "kkt_solve", "lu_solve", "matmul", "residual"]
+__all__ = ["JIT", "top_eigvec3", "cross", "forward", "jacobian", "kkt_solve", "lu_apply", "lu_factor", "lu_solve", "matmul",
+           "residual"]

@@ -61,6 +61,8 @@ class RolloutResult:
         omega: (B, n + 1, 3) base angular velocity, base frame, rad/s (only with ``record``).
         theta: (B, n + 1, 14) joint angles at the step times (only with ``record``).
         theta_dot: (B, n + 1, 14) joint rates (only with ``record``).
+        sigma_ratio: (B, n + 1) sigma_min / sigma_max of the remaining-joint closure block (only with ``record``;
+            a failed candidate's after its failure are not meaningful).
     """
 
     t: np.ndarray
@@ -76,6 +78,7 @@ class RolloutResult:
     omega: np.ndarray | None = None
     theta: np.ndarray | None = None
     theta_dot: np.ndarray | None = None
+    sigma_ratio: np.ndarray | None = None
 
 
 def base_rate(
@@ -136,6 +139,7 @@ def rollout(
     tol: float = 1e-7,
     max_newton: int = 6,
     rate_limit: float = _RATE_LIMIT,
+    compiled: bool | None = None,
 ) -> RolloutResult:
     """Roll out candidate trajectories with the first-order (closure + momentum) model.
 
@@ -153,6 +157,9 @@ def rollout(
             less; the fixed correction count keeps the result smooth in x (for finite differences).
         max_newton: Newton corrections per time point at most.
         rate_limit: remaining-joint rate beyond which a candidate fails, rad/s.
+        compiled: run the numba kernel (``analytic.rollout_numba``, the same arithmetic per candidate) or
+            the numpy path below; None: the kernel when the batched backend is numba
+            (``MJDETUMBLE_BATCHED=numpy`` selects numpy for both).
 
     Returns:
         RolloutResult (batch axis B; for a 1-D x, B = 1).
@@ -161,6 +168,13 @@ def rollout(
     x = np.atleast_2d(np.asarray(x, float))
     t, t_half, h = step_times(family.duration, dt, getattr(family, "fine_window", 0.0))
     th2, thd2, _ = family.evaluate(x, t_half)  # (B, M, 8)
+    if compiled is None:
+        from mjdetumble.analytic import batched
+
+        compiled = batched.backend() == "numba"
+    if compiled:
+        return _compiled(model, state, selected, th2, thd2, t, h, record=record, tol=tol, max_newton=max_newton,
+                         rate_limit=rate_limit)
     tr = _track_closure(model, state, selected, th2, thd2, record=record, tol=tol, max_newton=max_newton, rate_limit=rate_limit)
     q, q_hist, w_hist, w_f = _integrate_attitude(state, tr, h, record=record)
     res = RolloutResult(
@@ -179,6 +193,28 @@ def rollout(
         res.omega = np.stack(w_hist, 1)
         res.theta = np.swapaxes(tr.th_hist[::2], 0, 1)
         res.theta_dot = np.swapaxes(tr.thd_hist[::2], 0, 1)
+        res.sigma_ratio = np.swapaxes(tr.ratio_hist[::2], 0, 1)
+    return res
+
+
+_REASONS = ("", "closure Newton did not converge", "closure block singular",
+            "remaining joints faster than {rate_limit:g} rad/s (near-singular closure)")  # rollout_numba's codes
+
+
+def _compiled(model, state, selected, th2, thd2, t, h, *, record, tol, max_newton, rate_limit) -> RolloutResult:
+    """``rollout`` by the numba kernel (``analytic.rollout_numba``)."""
+    from mjdetumble.analytic.rollout_numba import rollout_batch
+
+    out = rollout_batch(model, state.theta, state.base_quat, state.momentum[3:], selected, th2, thd2, h, record=record,
+                        tol=tol, max_newton=max_newton, rate_limit=rate_limit, sigma_min=_SIGMA_MIN)
+    reason = np.array([_REASONS[c].format(rate_limit=rate_limit) for c in out["code"].tolist()])
+    res = RolloutResult(t=t, ok=out["code"] == 0, reason=reason, quat_f=out["quat"], omega_f=out["omega"],
+                        theta_f=out["theta"], inertia_f=out["inertia"],
+                        sigma_min=out["sigma_min"] if record else np.full(th2.shape[0], np.inf), max_rate_rest=out["max_rate"])
+    if record:
+        res.quat, res.omega = out["quat_hist"], out["omega_hist"]
+        res.theta, res.theta_dot = out["theta_hist"][:, ::2], out["theta_dot_hist"][:, ::2]
+        res.sigma_ratio = out["ratio_hist"][:, ::2]
     return res
 
 
@@ -195,6 +231,8 @@ class _Track:
     bvec: np.ndarray  # (M, B, 3) I_locked^-1 C theta_dot at each point, rad/s
     th_hist: np.ndarray | None = None  # (M, B, 14) with record
     thd_hist: np.ndarray | None = None  # (M, B, 14) with record
+    ratio_hist: np.ndarray | None = None  # (M, B) closure-block sigma_min / sigma_max, with record
+    k: int = 0  # the point being tracked
 
     def fail(self, mask: np.ndarray, why: str) -> None:
         """Mark the still-regular candidates of ``mask`` failed, with a reason."""
@@ -217,11 +255,13 @@ def _track_closure(model, state, selected, th2, thd2, *, record, tol, max_newton
         bvec=np.empty((M, nb, 3)),
         th_hist=np.empty((M, nb, N_JOINTS)) if record else None,
         thd_hist=np.empty((M, nb, N_JOINTS)) if record else None,
+        ratio_hist=np.zeros((M, nb)) if record else None,
     )
     theta = tr.theta
     X = None
     corr = 0.0
     for k in range(M):
+        tr.k = k
         prev2 = theta[:, selected].copy()
         theta[:, selected] = th2[:, k]
         if X is not None:
@@ -275,6 +315,7 @@ def _joint_rates(G, selected, rest, thd_sel, tr: _Track, *, record, rate_limit) 
     if record:
         s = np.linalg.svd(G3, compute_uv=False)
         tr.sig_min = np.where(tr.ok, np.minimum(tr.sig_min, s[:, -1]), tr.sig_min)
+        tr.ratio_hist[tr.k] = np.where(tr.ok, s[:, -1] / s[:, 0], tr.ratio_hist[tr.k - 1] if tr.k else 0.0)
         tr.fail(s[:, -1] < _SIGMA_MIN, "closure block singular")
         G3 = np.where(tr.ok[:, None, None], G3, eye6)
     try:

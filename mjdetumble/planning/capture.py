@@ -16,8 +16,12 @@
    first plan that reaches the goal within the torque limit is the result: the smallest range reached by
    the cheapest pass that reaches it (a wider range found by gentle starts wins over a narrower one that
    only the wide starts would reach: on the capture suite that halves the plan time of Case 1's
-   range-limited captures, docs/planning.md, "Captures").
-3. **Failure categories** (``FAILURE_CATEGORIES``), one line each: ``singular at capture`` and
+   range-limited captures, docs/planning.md, "Captures"). A plan that reaches the goal through an
+   ill-conditioned chain is refined with the conditioning hinge first (``_recondition``) and refused only
+   if that fails.
+3. **The last resort**: when every block failed, the points that came closest get new wide and uniform starts
+   (other seeds) for ``CaptureOptions.persist_s``.
+4. **Failure categories** (``FAILURE_CATEGORIES``), one line each: ``singular at capture`` and
    ``torque limit`` (from the hold test, or: a plan reached the goal only above the torque limit),
    ``unreachable within the maximum range`` (every attempt ended above the goal, or reached it only through
    ill-conditioned configurations: ``CaptureOptions.min_sigma_ratio``),
@@ -48,12 +52,13 @@ from mjdetumble.planning.hold import BRAKE_TIMES, SINGULAR, TORQUE, HoldResult, 
 from mjdetumble.planning.optimizers import Status, method_options
 from mjdetumble.planning.optimizers.restarts import start_pool
 from mjdetumble.planning.plan_file import Plan
-from mjdetumble.planning.problem import ROLLOUT_DT, PlanProblem, plan, planned_motion
+from mjdetumble.planning.problem import ROLLOUT_DT, PlanProblem, finish_plan, plan, planned_motion
 from mjdetumble.planning.torque import selected_limit
 
 BUDGET_MAX_S = 3600.0  # (Seconds) the largest search budget: an hour per capture is a unit typo, not a search
 UNREACHABLE = "unreachable within the maximum range"
 BUDGET = "time budget"
+PERSIST_SEED_STEP = 1000  # the last resort's round k plans with seed + k * this (its pools: new starts)
 FAILURE_CATEGORIES = (SINGULAR, UNREACHABLE, TORQUE, BUDGET)
 
 
@@ -77,7 +82,15 @@ class CaptureOptions:
             (docs/planning.md, "Captures"): a plan at 5.2e-3 went unstable in MuJoCo; one at 1.5e-2 tracked to a
             final transverse fraction of 7.8e-7 (but 1.3e-4 deg/s of tracking error); with 0.02 seed 0 lost
             that capture (28 of 32 planned). The paper's cases start at 0.12 and 0.040.
+        recondition: an ill-conditioned plan that reached the goal is refined by Gauss-Newton with the
+            conditioning hinge at this multiple of ``min_sigma_ratio`` (``PlanProblem.conditioning_target``;
+            the torque hinge at the limit too) before the search goes on (0: refused outright).
         more_brakes: after the first block, slower brakes that hold to try the ladder with again (``_blocks``).
+        persist_s: when every block failed, the ``persist_points`` points that came closest to the goal get the
+            widest range's wide and uniform starts again, with other seeds, for up to this long, s (within
+            ``budget_s``; 0: none). The search runs a few seconds on the suite's captures (the compiled rollout),
+            so a failing capture can afford more starts; the suite's p95 target (30 s) bounds it.
+        persist_points: how many of the closest points the last resort retries, round by round.
         widen_above: below the widest range, a gentle start that ends above this J goes to the next range at once
             (J 0.1-0.8 on the suite's range-limited captures; plans that converge pass 1e-2 within a few iterations).
         dt: the rollout step, s.
@@ -96,6 +109,9 @@ class CaptureOptions:
     skip_below: float = 0.5
     more_brakes: int = 2
     min_sigma_ratio: float = 0.01
+    recondition: float = 2.0
+    persist_s: float = 20.0
+    persist_points: int = 3
     dt: float = ROLLOUT_DT
 
     def validate(self) -> None:
@@ -106,6 +122,12 @@ class CaptureOptions:
             raise ValueError(f"range_factors must be >= 1, got {self.range_factors}")
         if not self.starts or any(s not in ("brake", "natural", "rest") for s in self.starts):
             raise ValueError(f"starts must name brake, natural or rest, got {self.starts}")
+        if not (math.isfinite(self.persist_s) and 0 <= self.persist_s <= BUDGET_MAX_S):
+            raise ValueError(f"persist_s must lie in [0, {BUDGET_MAX_S:g}] s, got {self.persist_s}")
+        if isinstance(self.persist_points, bool) or not isinstance(self.persist_points, int) or self.persist_points < 1:
+            raise ValueError(f"persist_points must be a positive integer, got {self.persist_points!r}")
+        if not (math.isfinite(self.recondition) and (self.recondition == 0 or self.recondition >= 1)):
+            raise ValueError(f"recondition must be 0 (off) or >= 1 (a multiple of min_sigma_ratio), got {self.recondition}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -201,6 +223,37 @@ def _attempt(problem: PlanProblem, *, seed: int, max_iter: int, deadline: float,
     return plan(problem, method="gn", seed=seed, progress=check_time, **method_options("gn", max_iter=max_iter, **restarts))
 
 
+def _recondition(problem: PlanProblem, p: Plan, options: CaptureOptions, *, seed: int, deadline: float) -> Plan:
+    """An ill-conditioned plan refined: the conditioning hinge (and the torque hinge), then the torque check.
+
+    Gauss-Newton goes on from ``p.x`` with ``PlanProblem.conditioning_target`` at ``options.recondition`` times
+    ``options.min_sigma_ratio`` and the torque hinge at the limit's margin (``limits.MARGIN``); then
+    ``limits.enforce``. Returns the plan made of the result (its J without the hinges).
+    """
+    from mjdetumble.planning.limits import MARGIN, enforce
+    from mjdetumble.planning.optimizers import minimize
+
+    def check_time(_it, _best, _evals):
+        if time.perf_counter() > deadline:
+            raise _OutOfTime
+
+    t0, r0 = time.perf_counter(), problem.rollouts
+    gn = method_options("gn", max_iter=options.max_iter)
+    gn = {k: v for k, v in gn.items() if k in ("max_iter", "patience", "radius", "jacobian_every", "null_probes")}
+    problem.conditioning_target = options.recondition * options.min_sigma_ratio
+    problem.torque_target = None if problem.torque_limit is None else problem.torque_limit * MARGIN
+    try:
+        res = minimize(problem.optimizer_problem(seed=seed), method="gn", options=gn, init=p.x, progress=check_time)
+    finally:
+        problem.conditioning_target = problem.torque_target = None
+    J = float(problem.cost(res.x[None])[0])
+    goal = float(problem.case.pso["goal"])
+    res = dataclasses.replace(res, cost=J, status=Status.GOAL if J < goal else res.status)
+    res, profile = enforce(problem, res, seed=seed, options=gn, progress=check_time)
+    return finish_plan(problem, res.x, method="gn", seed=seed, wall_s=time.perf_counter() - t0,
+                       rollouts=problem.rollouts - r0, result=res, profile=profile)
+
+
 def _blocks(model, case, state, hold: HoldResult, ladder: list[float], options: CaptureOptions, torque_limit):
     """The attempt points, in blocks: each a list of (range deg, start, brake time or None, at the widest range).
 
@@ -288,11 +341,63 @@ def plan_capture(
         glob = options.final_global_restarts if final else options.global_restarts
         return out + ([dict(restarts=0, wide_restarts=wide, global_restarts=glob)] if wide or glob else [])
 
+    reached: dict[tuple, tuple[float, PlanProblem]] = {}  # every point Gauss-Newton ran: its best J, its problem
+
+    def run(point, problem, stage: dict, *, run_seed: int, stop: float, label: str, rollouts0: int, ts: float):
+        """One attempt at a point, judged: the outcome if it planned, "stop" when ``stop`` passed, else None.
+
+        ``ts`` and ``rollouts0``: where the attempt's recorded time and rollouts start (the gentle pass's include
+        its point's start-pool screen).
+        """
+        nonlocal over_limit, ill
+        r, start, tb, _final = point
+        try:
+            p = _attempt(problem, seed=run_seed, max_iter=options.max_iter, deadline=stop, **stage)
+        except _OutOfTime:
+            attempts.append(Attempt(r, start, tb, FAILED_COST, "out of time", None, time.perf_counter() - ts,
+                                    problem.rollouts - rollouts0))
+            return "stop"
+        attempts.append(Attempt(r, start, tb, p.cost, p.status, p.peak_torque_nm, time.perf_counter() - ts,
+                                problem.rollouts - rollouts0))
+        reached[point] = (min(p.cost, reached.get(point, (FAILED_COST,))[0]), problem)
+        say(f"  {start} +-{r:g} deg{label}: J = {p.cost:.2e} ({p.status}, {attempts[-1].wall_s:.1f} s)")
+        if p.cost < goal and p.feasible and options.min_sigma_ratio > 0:
+            ratio = plan_conditioning(problem, p.x)
+            if ratio < options.min_sigma_ratio:  # the chain passes too close to a singular configuration
+                attempts[-1] = dataclasses.replace(attempts[-1], status=f"ill-conditioned: sigma ratio {ratio:.1e}")
+                say(f"  ... refused: the closure block's conditioning falls to {ratio:.1e} < {options.min_sigma_ratio:g}")
+            if ratio < options.min_sigma_ratio and options.recondition > 0:  # steer the plan away from it
+                ts, r0 = time.perf_counter(), problem.rollouts
+                try:
+                    q = _recondition(problem, p, options, seed=run_seed, deadline=stop)
+                except _OutOfTime:
+                    attempts.append(Attempt(r, start, tb, FAILED_COST, "reconditioning: out of time", None,
+                                            time.perf_counter() - ts, problem.rollouts - r0))
+                    return "stop"
+                q_ratio = plan_conditioning(problem, q.x) if q.cost < goal and q.feasible else 0.0
+                attempts.append(Attempt(r, start, tb, q.cost, f"reconditioned: {q.status}, sigma ratio {q_ratio:.1e}",
+                                        q.peak_torque_nm, time.perf_counter() - ts, problem.rollouts - r0))
+                say(f"  ... reconditioned: J = {q.cost:.2e}, sigma ratio {q_ratio:.1e} ({attempts[-1].wall_s:.1f} s)")
+                if q_ratio >= options.min_sigma_ratio:
+                    p, ratio = q, q_ratio
+                else:
+                    ratio = max(ratio, q_ratio)
+            if ratio < options.min_sigma_ratio:
+                ill = ratio if ill is None else max(ill, ratio)
+                return None
+        if p.cost < goal and p.feasible:  # the plan file records the whole search's time and rollouts
+            p = dataclasses.replace(p, wall_s=time.perf_counter() - t0, rollouts=sum(a.rollouts for a in attempts))
+            return done(p, "", f"planned: J = {p.cost:.2e} at +-{r:g} deg, {start} start"
+                        + (f" (brake {tb:g} s)" if tb else "") + f", peak torque {p.peak_torque_nm:.0f} N m")
+        if p.cost < goal and p.status == Status.INFEASIBLE.value:
+            over_limit = p
+            reached.pop(point, None)  # reached only above the limit: no more starts here
+        return None
+
     for block in _blocks(model, case, state, hold, ladder, options, torque_limit):
         # two passes over the block: every point's gentle starts first (cheap, and they find most plans), then the
         # wide starts where the gentle ones came close enough (or at the widest range)
         problems: dict[tuple, PlanProblem] = {}  # the points the gentle pass ran, for their wide stage
-        gentle: dict[tuple, float] = {}  # their gentle starts' best J
         for k in range(2):
             for point in block:
                 r, start, tb, final = point
@@ -308,41 +413,39 @@ def plan_capture(
                         continue
                     problems[point] = problem
                 else:
-                    if point not in problems or len(stages(final)) < 2:
+                    ts = time.perf_counter()
+                    if point not in problems or point not in reached or len(stages(final)) < 2:
                         continue
-                    problem, ts = problems[point], time.perf_counter()
-                    if not final and options.widen_above < gentle[point] < FAILED_COST:
+                    problem = problems[point]
+                    if not final and options.widen_above < reached[point][0] < FAILED_COST:
                         continue  # far above the goal: the range is short (a singular gentle start says nothing)
-                rollouts0 = problem.rollouts
-                try:
-                    p = _attempt(problem, seed=seed, max_iter=options.max_iter, deadline=deadline, **stages(final)[k])
-                except _OutOfTime:
-                    attempts.append(Attempt(r, start, tb, FAILED_COST, "out of time", None, time.perf_counter() - ts,
-                                            problem.rollouts - (rollouts0 if k else 0)))
+                out = run(point, problem, stages(final)[k], run_seed=seed, stop=deadline, label=" (wide starts)" if k else "",
+                          rollouts0=problem.rollouts if k else 0, ts=ts)
+                if out == "stop" or (out is None and time.perf_counter() > deadline):
                     return out_of_time(r)
-                attempts.append(Attempt(r, start, tb, p.cost, p.status, p.peak_torque_nm, time.perf_counter() - ts,
-                                        problem.rollouts - (rollouts0 if k else 0)))
-                if k == 0:
-                    gentle[point] = p.cost
-                say(f"  {start} +-{r:g} deg{' (wide starts)' if k else ''}: J = {p.cost:.2e} ({p.status}, "
-                    f"{attempts[-1].wall_s:.1f} s)")
-                if p.cost < goal and p.feasible and options.min_sigma_ratio > 0:
-                    ratio = plan_conditioning(problem, p.x)
-                    if ratio < options.min_sigma_ratio:  # the chain passes too close to a singular configuration
-                        attempts[-1] = dataclasses.replace(attempts[-1], status=f"ill-conditioned: sigma ratio {ratio:.1e}")
-                        ill = ratio if ill is None else max(ill, ratio)
-                        say(f"  ... refused: the closure block's conditioning falls to {ratio:.1e} < {options.min_sigma_ratio:g}")
-                        continue
-                if p.cost < goal and p.feasible:  # the plan file records the whole search's time and rollouts
-                    p = dataclasses.replace(p, wall_s=time.perf_counter() - t0, rollouts=sum(a.rollouts for a in attempts))
-                    return done(p, "", f"planned: J = {p.cost:.2e} at +-{r:g} deg, {start} start"
-                                + (f" (brake {tb:g} s)" if tb else "") + f", peak torque {p.peak_torque_nm:.0f} N m")
-                if p.cost < goal and p.status == Status.INFEASIBLE.value:
-                    over_limit = p
-                    problems.pop(point, None)  # reached only above the limit: no wide starts here
-                if time.perf_counter() > deadline:
-                    return out_of_time(r)
-    if over_limit is not None:
+                if out is not None:
+                    return out
+    # the last resort: the closest points again, with the wide and uniform starts of other seeds, while time lasts
+    stop = min(deadline, time.perf_counter() + options.persist_s)
+    closest = sorted((v[0], i, point) for i, (point, v) in enumerate(reached.items()) if v[0] < FAILED_COST)
+    if not (options.final_wide_restarts or options.final_global_restarts):
+        closest = []  # no starts to draw anew
+    for round_ in range(1, 1000):
+        if not closest or time.perf_counter() > stop:
+            break
+        for _, _, point in closest[: options.persist_points]:
+            if point not in reached:
+                continue
+            problem = reached[point][1]
+            out = run(point, problem, dict(restarts=0, wide_restarts=options.final_wide_restarts,
+                                           global_restarts=options.final_global_restarts),
+                      run_seed=seed + PERSIST_SEED_STEP * round_, stop=stop, label=f" (last resort, round {round_})",
+                      rollouts0=problem.rollouts, ts=time.perf_counter())
+            if out is not None and out != "stop":  # a plan found, even one that finished after ``stop``
+                return out
+            if out == "stop" or time.perf_counter() > stop:
+                break
+    if over_limit is not None:  # (the last resort's time is extra: its end keeps the blocks' category)
         return done(None, TORQUE, f"{TORQUE}: the goal is reached only above the limit (peak "
                     f"{over_limit.peak_torque_nm:.0f} N m, at +-{math.degrees(over_limit.range_rad):g} deg)")
     best = min((a.cost for a in attempts), default=FAILED_COST)

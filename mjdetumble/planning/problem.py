@@ -95,6 +95,8 @@ class PlanProblem:
         torque_limit: (8,) limits of the selected joints, N m, or None.
         torque_target: (8,) the limits the torque hinge acts at, N m, or None (no hinge: the
             uniaxial residual alone); set by ``mjdetumble.planning.limits`` while it refines a plan.
+        conditioning_target: the closure block's sigma_min / sigma_max the conditioning hinge acts below, or
+            None (no hinge); set by ``mjdetumble.planning.capture`` while it refines an ill-conditioned plan.
     """
 
     def __init__(
@@ -108,6 +110,7 @@ class PlanProblem:
         self.family = family if family is not None else case_family(model, case, self.state)
         self.torque_limit = selected_limit(case, torque_limit)
         self.torque_target: np.ndarray | None = None
+        self.conditioning_target: float | None = None
         self.lower = np.concatenate([np.full(16, -_A67_BOUND), np.full(8, -_PF_BOUND)])
         self.upper = -self.lower
         self.rollouts = 0  # every rollout, whatever its step
@@ -141,9 +144,11 @@ class PlanProblem:
         """((B, 3) uniaxial residuals, (B,) valid) of decision vectors (B, 24), at the problem's rollout step or ``dt``.
 
         With a ``torque_target`` the residuals are (B, 11): the uniaxial three, then the torque hinge of
-        each selected joint (``torque.hinge_rows``) on the rollout's step times.
+        each selected joint (``torque.hinge_rows``) on the rollout's step times; with a ``conditioning_target``
+        c one more row, sqrt(sum over the step times of max(0, ln(c / ratio))^2), ratio the closure block's
+        sigma_min / sigma_max (zero once the whole motion stays at c or above).
         """
-        if self.torque_target is not None:
+        if self.torque_target is not None or self.conditioning_target is not None:
             return self._residual_with_hinge(np.atleast_2d(x), dt)
         res = self.run(x, dt=dt)
         r = uniaxial_residual(res.inertia_f, res.omega_f)
@@ -151,14 +156,19 @@ class PlanProblem:
         return np.where(ok[:, None], r, 0.0), ok
 
     def _residual_with_hinge(self, x: np.ndarray, dt: float | None) -> tuple[np.ndarray, np.ndarray]:
-        """``residual`` with the torque hinge rows (recorded rollouts: the torques need the histories)."""
+        """``residual`` with the hinge rows (recorded rollouts: the torques and the conditioning need the histories)."""
         self.rollouts += x.shape[0]
         step = self.dt if dt is None else float(dt)
         if step != self.dt:
             self.coarse_rollouts += x.shape[0]
         res = rollout(self.model, self.state, self.case.selected, self.family, x, dt=step, record=True)
-        hinge = hinge_rows(torques_of(self, res, x), self.torque_target)
-        r = np.concatenate([uniaxial_residual(res.inertia_f, res.omega_f), hinge], -1)
+        rows = [uniaxial_residual(res.inertia_f, res.omega_f)]
+        if self.torque_target is not None:
+            rows.append(hinge_rows(torques_of(self, res, x), self.torque_target))
+        if self.conditioning_target is not None:
+            low = np.log(self.conditioning_target / np.maximum(res.sigma_ratio, 1e-300))
+            rows.append(np.sqrt(np.sum(np.maximum(0.0, low) ** 2, -1))[:, None])
+        r = np.concatenate(rows, -1)
         ok = res.ok & np.all(np.isfinite(r), -1)
         return np.where(ok[:, None], r, 0.0), ok
 

@@ -32,9 +32,21 @@ PARENT_POLL_S = 0.5  # (Seconds) how often a pool worker checks that its parent 
 _PR_SET_PDEATHSIG = 1  # prctl option (linux/prctl.h)
 
 
-def _die_with_parent(parent: int) -> None:
-    """A pool worker's initializer: exit when ``parent`` dies; leave Ctrl-C to the parent."""
+def _die_with_parent(parent: int, threads: int = 0) -> None:
+    """A pool worker's initializer: exit when ``parent`` dies; leave Ctrl-C to the parent; ``threads`` numba threads.
+
+    The compiled kernels (the planner's rollout, the batched env) thread over their batch: with one pool
+    worker per core, each worker keeps to its share of the cores (0: numba's default) instead of every
+    worker waking a thread per core.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if threads > 0:
+        try:
+            import numba
+
+            numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        except ImportError:  # the numpy fallback has no threads to share
+            pass
     if sys.platform.startswith("linux"):
         try:
             import ctypes
@@ -159,7 +171,8 @@ class Runner:
             return self
         if self.backend == "processes":
             self._pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
-                                                initializer=_die_with_parent, initargs=(os.getpid(),))
+                                                initializer=_die_with_parent,
+                                                initargs=(os.getpid(), max(1, cores() // self.workers)))
         elif self.backend == "dask":
             distributed = _require_distributed()
             try:
