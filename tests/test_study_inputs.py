@@ -296,13 +296,18 @@ def test_a_track_run_replaces_its_folder_whole(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.json", "run"]
 
 
-def test_interrupted_render_leaves_no_folder(tmp_path, monkeypatch):
-    class Interrupting(tracking.FrameRecorder):
+@pytest.mark.parametrize("thread", ["1", "0"])
+def test_interrupted_render_leaves_no_folder(tmp_path, monkeypatch, thread):
+    """Ctrl-C at a frame (on the simulation's thread), with frames rendered on their own thread or on it."""
+    monkeypatch.setenv("MJDETUMBLE_RENDER_THREAD", thread)
+    recorder = tracking.BackgroundFrames if thread == "1" else tracking.FrameRecorder
+
+    class Interrupting(recorder):
         def __call__(self, plant, info):
             super().__call__(plant, info)
             raise KeyboardInterrupt
 
-    monkeypatch.setattr(tracking, "FrameRecorder", Interrupting)
+    monkeypatch.setattr(tracking, recorder.__name__, Interrupting)
     with pytest.raises(KeyboardInterrupt):
         track_job.run(out=tmp_path / "run", render=True, size="64x48", until=0.1, quiet=True)
     assert list(tmp_path.iterdir()) == []

@@ -236,6 +236,41 @@ def test_video_has_the_expected_frame_count(tmp_path, model, case1, plan1):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["clip.mp4"]  # no temporary file left
 
 
+def test_frames_rendered_on_their_own_thread_are_the_same_frames(tmp_path, model, case1, plan1):
+    """BackgroundFrames (the job's default): the same still, frame for frame, and the same run; errors reach the caller."""
+    from mjdetumble.sim.render import Mp4Writer, Renderer, video_frame_count
+
+    def record(threaded: bool):
+        setup = tracking.prepare(case1, plan1, model=model, options=tracking.TrackOptions(stop_time=0.3))
+        path = tmp_path / f"clip{int(threaded)}.mp4"
+        kw = dict(label="case1", speed=1.0, keep_at=0.15)
+        with Mp4Writer(path, (64, 96), fps=10.0) as w:
+            if threaded:
+                with tracking.BackgroundFrames(w, setup.plant, width=96, height=64, camera="overview", shadows=False,
+                                               **kw) as rec:
+                    run = tracking.run(setup, frame_every=0.03, on_frame=rec)
+            else:
+                r = Renderer(setup.plant, width=96, height=64)
+                r.set_shadows(False)
+                try:
+                    rec = tracking.FrameRecorder(w, r, **kw)
+                    run = tracking.run(setup, frame_every=0.03, on_frame=rec)
+                finally:
+                    r.close()
+        return run, rec.still, video_frame_count(path), w.frames
+
+    a, b = record(True), record(False)
+    assert a[2] == b[2] == a[3] == 11 and np.array_equal(a[1], b[1])
+    assert a[0].metrics["transverse_fraction"] == b[0].metrics["transverse_fraction"]
+    setup = tracking.prepare(case1, plan1, model=model, options=tracking.TrackOptions(stop_time=0.3))
+    with pytest.raises(Exception, match="camera"):  # a bad view: raised in the caller's thread, before any frame
+        with Mp4Writer(tmp_path / "bad.mp4", (64, 96), fps=10.0) as w:
+            with tracking.BackgroundFrames(w, setup.plant, width=96, height=64, camera="nope", shadows=False,
+                                           label="x", speed=1.0):
+                pass
+    assert not (tmp_path / "bad.mp4").exists()
+
+
 # --- the job (scripts/track.py's library call) and the command line --------------------------------
 def test_script_writes_metrics_and_figures(tmp_path, capsys):
     out = tmp_path / "run"

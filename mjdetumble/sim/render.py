@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import types
 from pathlib import Path
 
 import numpy as np
@@ -65,6 +66,24 @@ class Renderer:
     def close(self) -> None:
         """Release the GL context."""
         self._r.close()
+
+
+class PoseRenderer(Renderer):
+    """A ``Renderer`` with an ``MjData`` of its own: it renders positions it is given, not the plant's data.
+
+    For a renderer on another thread than the simulation's (``studies.tracking.BackgroundFrames``): ``pose``
+    sets the joint and base positions and computes the poses (``mj_forward``); ``frame`` renders them.
+    Create and use it on one thread (its GL context is made current there).
+    """
+
+    def __init__(self, plant, *, width: int = 640, height: int = 480, camera: str = "overview"):
+        self._data = mujoco.MjData(plant.mj)
+        super().__init__(types.SimpleNamespace(mj=plant.mj, data=self._data), width=width, height=height, camera=camera)
+
+    def pose(self, qpos: np.ndarray) -> None:
+        """Place the system at ``qpos`` (the plant's ``data.qpos`` layout)."""
+        self._data.qpos[:] = qpos
+        mujoco.mj_forward(self.plant.mj, self._data)
 
 
 def _mediapy():

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import sys
 import time
 from pathlib import Path
@@ -254,11 +255,18 @@ def _simulate(o: dict, job: _Job, *, video_path: Path, progress) -> tuple[tracki
     from mjdetumble.sim.render import Mp4Writer, Renderer
 
     width, height = job.size
+    keep_at = min(job.case.duration, job.total)
+    if os.environ.get("MJDETUMBLE_RENDER_THREAD", "1") != "0":  # frames on a thread of their own (default)
+        with Mp4Writer(video_path, (height, width), fps=o["fps"]) as writer:
+            with tracking.BackgroundFrames(writer, job.setup.plant, width=width, height=height, camera=o["camera"],
+                                           shadows=o["shadows"], label=job.case.name, speed=job.speed,
+                                           keep_at=keep_at) as rec:
+                result = tracking.run(job.setup, frame_every=job.frame_dt, on_frame=rec, progress=progress)
+        return result, rec.still
     renderer = Renderer(job.setup.plant, width=width, height=height, camera=o["camera"])
     renderer.set_shadows(o["shadows"])
     try:
         with Mp4Writer(video_path, (height, width), fps=o["fps"]) as writer:
-            keep_at = min(job.case.duration, job.total)
             rec = tracking.FrameRecorder(writer, renderer, label=job.case.name, speed=job.speed, keep_at=keep_at)
             result = tracking.run(job.setup, frame_every=job.frame_dt, on_frame=rec, progress=progress)
     finally:

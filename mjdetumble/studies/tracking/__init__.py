@@ -37,7 +37,7 @@ from mjdetumble.analytic.spin import transverse_fraction
 from mjdetumble.studies.tracking.loop import principal_rate, simulate
 from mjdetumble.studies.tracking.measures import history_arrays, metrics, omega_error
 from mjdetumble.studies.tracking.options import MODES, PAPER_COAST_DT, TrackingError, TrackOptions, start_phase
-from mjdetumble.studies.tracking.outputs import FrameRecorder, save_figures, video_timing
+from mjdetumble.studies.tracking.outputs import BackgroundFrames, FrameRecorder, save_figures, video_timing
 from mjdetumble.studies.tracking.reference import Reference
 from mjdetumble.studies.tracking.result import TrackResult
 from mjdetumble.studies.tracking.runner import CaseRun, Setup, plant_model_for, prepare, run, run_case
@@ -45,5 +45,6 @@ from mjdetumble.studies.tracking.runner import CaseRun, Setup, plant_model_for, 
 __all__ = [
     "MODES", "PAPER_COAST_DT", "TrackingError", "TrackOptions", "Reference", "TrackResult", "simulate", "omega_error", "metrics",
     "principal_rate", "transverse_fraction", "plant_model_for", "prepare", "run", "run_case", "Setup", "CaseRun", "FrameRecorder",
+    "BackgroundFrames",
     "video_timing", "save_figures", "history_arrays", "start_phase",
 ]

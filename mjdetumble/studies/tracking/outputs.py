@@ -53,6 +53,87 @@ class FrameRecorder:
             self.still = img
 
 
+class BackgroundFrames:
+    """A ``FrameRecorder`` whose frames are rendered, captioned and encoded on a thread of their own.
+
+    The simulation hands over each frame's joint and base positions (``qpos``) and info and goes on; the
+    thread poses its own ``MjData`` there (``render.PoseRenderer``), renders with its own GL context (made in
+    that thread) and writes the MP4. MuJoCo's bindings release the GIL inside ``mj_step`` and the renderer, so
+    the two overlap on two cores. At most ``queue`` frames wait (memory stays bounded; the simulation waits
+    when the renderer falls behind). Use as a context manager: leaving it waits for the last frame and
+    raises what the thread raised.
+
+    Args:
+        writer: an open ``render.Mp4Writer``.
+        plant: the plant being simulated (its compiled model; the thread keeps its own data).
+        width, height, camera, shadows: the view (``render.Renderer``'s).
+        label, speed, keep_at: as ``FrameRecorder``'s.
+        queue: frames that may wait for the renderer.
+    """
+
+    def __init__(self, writer, plant, *, width: int, height: int, camera: str, shadows: bool, label: str, speed: float,
+                 keep_at: float | None = None, queue: int = 8):
+        import queue as queue_
+        import threading
+
+        self._q: queue_.Queue = queue_.Queue(maxsize=queue)
+        self._error: BaseException | None = None
+        self._ready = threading.Event()
+        self._plant, self._view = plant, dict(width=width, height=height, camera=camera, shadows=shadows)
+        self._writer, self._args = writer, dict(label=label, speed=speed, keep_at=keep_at)
+        self.still: np.ndarray | None = None
+        self._thread = threading.Thread(target=self._work, name="render-frames", daemon=True)
+
+    def __enter__(self) -> "BackgroundFrames":
+        self._thread.start()
+        self._ready.wait()
+        self._raise()
+        return self
+
+    def __call__(self, plant, info: dict) -> None:
+        """Hand one frame to the renderer (see ``simulate``'s on_frame)."""
+        self._raise()
+        self._q.put((plant.data.qpos.copy(), dict(info)))
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self._q.put(None)
+        self._thread.join()
+        if exc_type is None:
+            self._raise()
+
+    def _raise(self) -> None:
+        if self._error is not None:
+            raise self._error
+
+    def _work(self) -> None:
+        from mjdetumble.sim.render import PoseRenderer
+
+        renderer = None
+        try:
+            renderer = PoseRenderer(self._plant, width=self._view["width"], height=self._view["height"],
+                                    camera=self._view["camera"])
+            renderer.set_shadows(self._view["shadows"])
+            rec = FrameRecorder(self._writer, renderer, **self._args)
+        except BaseException as exc:  # noqa: BLE001 (handed to the simulation's thread)
+            self._error = exc
+            self._ready.set()
+            return
+        self._ready.set()
+        try:
+            while (item := self._q.get()) is not None:
+                if self._error is not None:
+                    continue  # drain: the simulation raises at its next frame
+                qpos, info = item
+                try:
+                    renderer.pose(qpos)
+                    rec(None, info)
+                except BaseException as exc:  # noqa: BLE001
+                    self._error = exc
+            self.still = rec.still
+        finally:
+            renderer.close()
+
+
 def video_timing(total: float, *, timestep: float, fps: float, clip_seconds: float) -> tuple[float, int, float]:
     """Frame interval of a time-lapse that shows ``total`` simulated seconds in about ``clip_seconds``.
 
