@@ -311,8 +311,14 @@ def test_an_ill_conditioned_plan_is_reconditioned(model):
     pr = PlanProblem.for_plan(model, case, out.plan)
     assert CP.plan_conditioning(pr, out.plan.x) >= CP.CaptureOptions().min_sigma_ratio
     assert out.plan.cost < 1e-8 and out.plan.peak_torque_nm <= 250
+
+
+@pytest.mark.slow  # a whole failing search: 10-15 s (the default suite stays under 10 min on 2 cores)
+def test_without_reconditioning_the_capture_is_refused_as_ill_conditioned(model):
+    """The same capture with recondition = 0: refused, as the suite's seed 0 recorded before the step existed."""
+    case = capture_case(draw_one(0, "case2", 20))
     off = CP.plan_capture(model, case, options=CP.CaptureOptions(persist_s=0.0, recondition=0.0))
-    assert not off.success and "ill-conditioned" in off.message  # without it: refused (the suite's seed-0 miss)
+    assert not off.success and off.category == CP.UNREACHABLE and "ill-conditioned" in off.message
 
 
 @pytest.mark.slow  # a whole two-block search: 28 s (the default suite stays under 10 min on 2 cores)
