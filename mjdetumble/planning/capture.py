@@ -213,14 +213,20 @@ def range_ladder(range_deg: float, max_range_deg: float, factors: tuple[float, .
     return [r for r in out if r >= range_deg] or [float(range_deg)]
 
 
-def _attempt(problem: PlanProblem, *, seed: int, max_iter: int, deadline: float, **restarts) -> Plan:
-    """One Gauss-Newton run over the given restart stages, stopped (``_OutOfTime``) at the deadline."""
+def _until(deadline: float) -> Callable[[int, float, int], None]:
+    """A planner's progress callback that stops it (``_OutOfTime``) once ``deadline`` (perf_counter s) has passed."""
 
     def check_time(_it, _best, _evals):
         if time.perf_counter() > deadline:
             raise _OutOfTime
 
-    return plan(problem, method="gn", seed=seed, progress=check_time, **method_options("gn", max_iter=max_iter, **restarts))
+    return check_time
+
+
+def _attempt(problem: PlanProblem, *, seed: int, max_iter: int, deadline: float, **restarts) -> Plan:
+    """One Gauss-Newton run over the given restart stages, stopped (``_OutOfTime``) at the deadline."""
+    return plan(problem, method="gn", seed=seed, progress=_until(deadline),
+                **method_options("gn", max_iter=max_iter, **restarts))
 
 
 def _recondition(problem: PlanProblem, p: Plan, options: CaptureOptions, *, seed: int, deadline: float) -> Plan:
@@ -230,16 +236,12 @@ def _recondition(problem: PlanProblem, p: Plan, options: CaptureOptions, *, seed
     ``options.min_sigma_ratio`` and the torque hinge at the limit's margin (``limits.MARGIN``); then
     ``limits.enforce``. Returns the plan made of the result (its J without the hinges).
     """
-    from mjdetumble.planning.limits import MARGIN, enforce
+    from mjdetumble.planning.limits import MARGIN, enforce, refine_options
     from mjdetumble.planning.optimizers import minimize
 
-    def check_time(_it, _best, _evals):
-        if time.perf_counter() > deadline:
-            raise _OutOfTime
-
+    check_time = _until(deadline)
     t0, r0 = time.perf_counter(), problem.rollouts
-    gn = method_options("gn", max_iter=options.max_iter)
-    gn = {k: v for k, v in gn.items() if k in ("max_iter", "patience", "radius", "jacobian_every", "null_probes")}
+    gn = refine_options(method_options("gn", max_iter=options.max_iter))
     problem.conditioning_target = options.recondition * options.min_sigma_ratio
     problem.torque_target = None if problem.torque_limit is None else problem.torque_limit * MARGIN
     try:

@@ -44,6 +44,14 @@ def within(profile: TorqueProfile, limit: np.ndarray | None) -> bool:
     return profile.ok and bool(np.all(profile.peak_per_joint() <= CHECK_MARGIN * np.asarray(limit, float)))
 
 
+REFINE_OPTIONS = ("max_iter", "patience", "radius", "jacobian_every", "null_probes")  # Gauss-Newton's own, no pools
+
+
+def refine_options(options: dict) -> dict:
+    """The options of a Gauss-Newton refinement from one start (``REFINE_OPTIONS``; pool options dropped)."""
+    return {k: v for k, v in options.items() if k in REFINE_OPTIONS}
+
+
 def enforce(
     problem,
     res: OptResult,
@@ -71,7 +79,7 @@ def enforce(
     prof = torque_profile(problem, res.x, dt=check_dt)
     if limit is None or within(prof, limit) or not res.success:
         return res, prof
-    gn = {k: v for k, v in options.items() if k in ("max_iter", "patience", "radius", "jacobian_every", "null_probes")}
+    gn = refine_options(options)
     best, evals, its = res, res.evaluations, res.iterations
     for _ in range(ROUNDS):
         _, u_coarse, _ = predicted_torques(problem, best.x)
